@@ -41,3 +41,7 @@ def _invalidate_stale_cache():
 _invalidate_stale_cache()
 
 kernel = njit(cache=True, nogil=True, error_model="numpy")
+
+# inlined into the caller by numba (its IR), for the hot helpers whose tuples of intermediates would
+# otherwise be passed through memory between two calls
+kernel_inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -24,7 +24,7 @@ from dynamics.driveline import engine, gear_ratio, input_speed
 from dynamics.steering import compliance_steer, nominal_steer, steering_wheel_torque
 from dynamics.suspension import antiroll_stiffness, roll_axis, wheel_loads
 from dynamics.tires.brush import brush_forces
-from dynamics.tires.magic_formula import mf_forces
+from dynamics.tires.magic_formula import mf_forces, mf_forces_pair
 from dynamics.tires.similarity import similarity_forces
 
 # work array layout (per-wheel scratch, 4 entries each)
@@ -45,7 +45,8 @@ W_FXB = 52
 W_FYB = 56
 W_RLX = 60
 W_RLY = 64
-N_W = 68
+W_SGN = 68
+N_W = 72
 
 H_MAX = 1e-3  # [s] largest internal step
 
@@ -184,23 +185,57 @@ def substep(x, u, p, h, y, w):
         # direction of travel, ramped through zero over v_min so that nothing jumps at standstill
         sgn = min(max(vxi / vmin, -1.0), 1.0)
         den = max(abs(1.0 + sgn * kap), vmin / max(av, vmin))
-        sx = kap / den
-        sy = alp / den
-        mu = u[L.U_MU1 + i]
-        fx, fy, mz, df, rl_x, rl_y = tire_eval(
-            int(p[b + L.TB_MODEL]), sx, sy, w[W_FZ + i], mu, p, b, sgn, 1.0 if i % 2 == 0 else -1.0
-        )
-        w[W_RLX + i] = rl_x
-        w[W_RLY + i] = rl_y
-        w[W_FX + i] = fx
-        w[W_FY + i] = fy
-        w[W_MZ + i] = mz
-        w[W_SX + i] = sx
-        w[W_SY + i] = sy
-        w[W_DF + i] = df
+        w[W_SX + i] = kap / den
+        w[W_SY + i] = alp / den
         w[W_DEN + i] = den
+        w[W_SGN + i] = sgn
+    for b, i in ((L.P_TIRE_F0, 0), (L.P_TIRE_R0, 2)):  # one axle: its left (i) and right (i + 1) wheel
+        j = i + 1
+        model = int(p[b + L.TB_MODEL])
+        if model == L.TIRE_MAGIC_FORMULA:  # the two wheels' chains interleaved
+            (
+                w[W_FX + i],
+                w[W_FY + i],
+                w[W_MZ + i],
+                w[W_DF + i],
+                w[W_RLX + i],
+                w[W_RLY + i],
+                w[W_FX + j],
+                w[W_FY + j],
+                w[W_MZ + j],
+                w[W_DF + j],
+                w[W_RLX + j],
+                w[W_RLY + j],
+            ) = mf_forces_pair(
+                w[W_SX + i],
+                w[W_SY + i],
+                w[W_FZ + i],
+                u[L.U_MU1 + i],
+                w[W_SGN + i],
+                w[W_SX + j],
+                w[W_SY + j],
+                w[W_FZ + j],
+                u[L.U_MU1 + j],
+                w[W_SGN + j],
+                p,
+                b,
+            )
+        else:
+            for k in (i, j):
+                w[W_FX + k], w[W_FY + k], w[W_MZ + k], w[W_DF + k], w[W_RLX + k], w[W_RLY + k] = tire_eval(
+                    model,
+                    w[W_SX + k],
+                    w[W_SY + k],
+                    w[W_FZ + k],
+                    u[L.U_MU1 + k],
+                    p,
+                    b,
+                    w[W_SGN + k],
+                    1.0 if k == i else -1.0,
+                )
+    for i in range(4):
         # compliance steer (eqs 6.3-6.6)
-        w[W_DELTA + i] = delta + compliance_steer(p, fy, mz, i < 2)
+        w[W_DELTA + i] += compliance_steer(p, w[W_FY + i], w[W_MZ + i], i < 2)
 
     # --- body forces (eqs 3.4, 3.9, 3.11 + sum of M_z) ---
     sfx = 0.0

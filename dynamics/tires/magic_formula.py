@@ -24,8 +24,10 @@ In reverse the pneumatic trail and the residual torque change sign (sgn(V_cx) of
 
 import math
 
+import numpy as np
+
 from dynamics import layout as L
-from dynamics._jit import kernel
+from dynamics._jit import kernel, kernel_inline
 
 EPS_F = 1e-9  # [N] epsilon_x, epsilon_y of eqs 4.E16, 4.E26 (Fz = 0 and mu = 0 stay finite)
 EPS_K = 1e-6  # [N] epsilon_K of eq 4.E39
@@ -93,6 +95,55 @@ def magic_triple(xa, ca, da, ea, xb, cb, db, eb, xt, ct, et):
 
 
 @kernel
+def magic_quad(xa, ca, da, ea, xb, cb, db, eb, xc, cc, dc, ec, xd, cd, dd, ed):
+    """``magic_pair`` of two pairs (two wheels' F_x0 and F_y0), the four chains interleaved."""
+    ta = math.atan(xa)
+    tb = math.atan(xb)
+    tc = math.atan(xc)
+    td = math.atan(xd)
+    pa = xa - ea * (xa - ta)
+    pb = xb - eb * (xb - tb)
+    pc = xc - ec * (xc - tc)
+    pd = xd - ed * (xd - td)
+    ua = ca * math.atan(pa)
+    ub = cb * math.atan(pb)
+    uc = cc * math.atan(pc)
+    ud = cd * math.atan(pd)
+    return da * math.sin(ua), db * math.sin(ub), dc * math.sin(uc), dd * math.sin(ud)
+
+
+@kernel
+def magic_six(xa, ca, da, ea, xb, cb, db, eb, xt, ct, et, xc, cc, dc, ec, xd, cd, dd, ed, xu, cu, eu):
+    """``magic_triple`` of two wheels, the six chains interleaved."""
+    ta = math.atan(xa)
+    tb = math.atan(xb)
+    tt = math.atan(xt)
+    tc = math.atan(xc)
+    td = math.atan(xd)
+    tu = math.atan(xu)
+    pa = xa - ea * (xa - ta)
+    pb = xb - eb * (xb - tb)
+    pt = xt - et * (xt - tt)
+    pc = xc - ec * (xc - tc)
+    pd = xd - ed * (xd - td)
+    pu = xu - eu * (xu - tu)
+    ua = ca * math.atan(pa)
+    ub = cb * math.atan(pb)
+    ut = ct * math.atan(pt)
+    uc = cc * math.atan(pc)
+    ud = cd * math.atan(pd)
+    uu = cu * math.atan(pu)
+    return (
+        da * math.sin(ua),
+        db * math.sin(ub),
+        math.cos(ut),
+        dc * math.sin(uc),
+        dd * math.sin(ud),
+        math.cos(uu),
+    )
+
+
+@kernel
 def _tan_small(x):
     """tan(x); the Taylor series to x^11 for the small shifts |x| < 0.1 (error below 1e-15 relative)."""
     if abs(x) >= 0.1:
@@ -118,18 +169,49 @@ def _cos_magic(x, c, e):
     return math.cos(c * math.atan(x - e * (x - math.atan(x))))
 
 
-@kernel
-def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
-    """Steady-state Magic Formula forces of one wheel from the theoretical slips.
+@kernel_inline
+def _mf_prepare(sx, sy, fz, mu, p, b, sgn, side):
+    """Everything of one wheel's Magic Formula that does not need the curves' arctangent-sine chains.
 
-    p: parameter vector, b: first index of the axle's tyre block, sgn: direction of travel in
-    [-1, 1], side: +1 for a left wheel, -1 for a right wheel.
-    Returns (F_x [N], F_y [N], M_z [N m], dF_x/dsigma_x [N], relaxation length x [m], y [m]).
+    Returns a tuple: ``ok`` (False at no load or no friction: the forces are zero), the arguments of
+    the three chains (F_x0, F_y0 and the trail's cosine; see ``magic_triple``), whether the trail is
+    the algebraic cos(atan x), and what ``_mf_finish`` needs to complete the forces.
     """
     rx = p[b + L.TB_RLX_X]
     ry = p[b + L.TB_RLX_Y]
     if fz <= 0.0 or mu <= 1e-6:
-        return 0.0, 0.0, 0.0, 0.0, rx, ry
+        z = 0.0
+        return (
+            False,
+            z,
+            1.0,
+            z,
+            z,
+            z,
+            1.0,
+            z,
+            z,
+            z,
+            1.0,
+            z,
+            True,
+            z,
+            z,
+            z,
+            z,
+            z,
+            z,
+            z,
+            np.inf,
+            z,
+            z,
+            z,
+            z,
+            rx,
+            ry,
+            1.0,
+            1.0,
+        )
     v61 = p[b + L.MF_VERSION] > 60.0
     # practical slips (module docstring); 1 - s sigma_x > 0 for every slip the model makes
     iq = 1.0 / max(1.0 - sgn * sx, 1e-6)
@@ -200,7 +282,7 @@ def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
     by = kya / (cy * dy + EPS_F)  # 4.E26
 
     # --- aligning torque, combined (4.E31-4.E49, 4.E71-4.E78; camber zero): the trail's argument
-    # needs no force, so its chain runs beside the forces' (magic_triple) ---
+    # needs no force, so its chain runs beside the forces' ---
     sht = p[b + L.MF_QHZ1] + p[b + L.MF_QHZ2] * dfz  # 4.E35
     at = a + sht  # 4.E34
     ikyap = 1.0 / (kya + math.copysign(EPS_K, kya))  # 4.E39
@@ -246,55 +328,45 @@ def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
         areq = math.copysign(math.atan(math.sqrt(tr * tr + rk * rk)), ar) if dr != 0.0 else 0.0
     xt = bt * ateq
     fast_t = et == 0.0 and ct == 1.0  # cos(atan x) = 1 / sqrt(1 + x^2)
+    mzr = 0.0
+    if dr != 0.0:
+        mzr = dr * cosa / math.sqrt(1.0 + (br * areq) * (br * areq))  # 4.E76 (C_r = 1)
+    s_r0 = p[b + L.MF_R0] * p[b + L.MF_LS]  # 4.E75: s = s_r0 (SSZ1 + SSZ2 F_y / F_z0)
 
     svyk = 0.0
+    fmax = np.inf
     if p[b + L.MF_COMBINED] == 0.0:
         # --- combined slip, weighting functions (4.E50-4.E67) ---
         kx = kappa + shx  # 4.E10
         ex = min(ex0 * (1.0 - p[b + L.MF_PEX4] * _sgn(kx)), 1.0)  # 4.E14
         ay = a + shy  # 4.E20
         ey = min(ey0 * (1.0 - p[b + L.MF_PEY3] * _sgn(ay)), 1.0)  # 4.E24
-        if fast_t:
-            fx0, fy0 = magic_pair(bx * kx, cx, dx, ex, by * ay, cy, dy, ey)  # 4.E9, 4.E19
-            ctr = 1.0 / math.sqrt(1.0 + xt * xt)
-        else:
-            fx0, fy0, ctr = magic_triple(bx * kx, cx, dx, ex, by * ay, cy, dy, ey, xt, ct, et)
-        dfx0 = _secant(fx0, kx, kxk)
-        fx0 += svx
-        fy0 += svy
         rhx1 = p[b + L.MF_RHX1]
         rbx2k = p[b + L.MF_RBX2] * kappa
         bxa = p[b + L.MF_RBX1] / math.sqrt(1.0 + rbx2k * rbx2k) * p[b + L.MF_LXAL]  # 4.E54
         cxa = p[b + L.MF_RCX1]  # 4.E55
         exa = min(p[b + L.MF_REX1] + p[b + L.MF_REX2] * dfz, 1.0)  # 4.E56
-        gxa = _cos_magic(bxa * (a + rhx1), cxa, exa)  # 4.E51, 4.E53
+        gx = _cos_magic(bxa * (a + rhx1), cxa, exa)  # 4.E51, 4.E53
         if rhx1 != 0.0:
-            gxa /= _cos_magic(bxa * rhx1, cxa, exa)  # 4.E52
-        fx = gxa * fx0  # 4.E50
+            gx /= _cos_magic(bxa * rhx1, cxa, exa)  # 4.E52
         shyk = p[b + L.MF_RHY1] + p[b + L.MF_RHY2] * dfz  # 4.E65
         rby2a = p[b + L.MF_RBY2] * (a - p[b + L.MF_RBY3])
         byk = p[b + L.MF_RBY1] / math.sqrt(1.0 + rby2a * rby2a) * p[b + L.MF_LYKA]  # 4.E62
         cyk = p[b + L.MF_RCY1]  # 4.E63
         eyk = min(p[b + L.MF_REY1] + p[b + L.MF_REY2] * dfz, 1.0)  # 4.E64
-        gyk = _cos_magic(byk * (kappa + shyk), cyk, eyk)  # 4.E59, 4.E61
+        gy = _cos_magic(byk * (kappa + shyk), cyk, eyk)  # 4.E59, 4.E61
         if shyk != 0.0:
-            gyk /= _cos_magic(byk * shyk, cyk, eyk)  # 4.E60
+            gy /= _cos_magic(byk * shyk, cyk, eyk)  # 4.E60
         rvy4a = p[b + L.MF_RVY4] * a
         dvyk = (
             muy * fz * (p[b + L.MF_RVY1] + p[b + L.MF_RVY2] * dfz) / math.sqrt(1.0 + rvy4a * rvy4a)
         )  # 4.E67
         if dvyk != 0.0 and p[b + L.MF_RVY5] != 0.0:
             svyk = dvyk * math.sin(p[b + L.MF_RVY5] * math.atan(p[b + L.MF_RVY6] * kappa)) * p[b + L.MF_LVYKA]
-        fy = gyk * fy0 + svyk  # 4.E58
-        slope = dfx0 * gxa
         # the weighting functions do not bound the resultant (a fitted file can exceed its pure-slip
         # peaks a little in combined slip): limit it to the largest pure-slip force plus the forces the
         # shifts give at zero slip, so pure slip is never touched (docs/model.md)
         fmax = max(dx + abs(svx), dy + abs(svy)) + abs(kxk * shx) + abs(svx) + abs(kya * shy) + abs(svy)
-        fr = math.sqrt(fx * fx + fy * fy)
-        if fr > fmax:
-            fx *= fmax / fr
-            fy *= fmax / fr
     else:
         # --- combined slip, similarity method (TVD 4.2.2): the theoretical slips normalised by the
         # pure-slip peak slips, the pure-slip curves evaluated at the combined normalised slip ---
@@ -306,14 +378,14 @@ def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
         uy = siso * aby / p[b + L.MF_XPY]
         us = math.sqrt(ux * ux + uy * uy)
         if us < 1e-12:
-            wx = 1.0
-            wy = 1.0
+            gx = 1.0
+            gy = 1.0
             sxe = sx
             sye = siso
         else:
             ius = 1.0 / us
-            wx = abs(ux) * ius
-            wy = abs(uy) * ius
+            gx = abs(ux) * ius
+            gy = abs(uy) * ius
             sxe = math.copysign(us * p[b + L.MF_XPX] / abx, sx)
             sye = math.copysign(us * p[b + L.MF_XPY] / aby, siso)
         ke = sxe / max(1.0 - sgn * sxe, 0.01)
@@ -322,22 +394,6 @@ def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
         ae = sye if v61 else math.atan(sye)
         ay = ae + shy
         ey = min(ey0 * (1.0 - p[b + L.MF_PEY3] * _sgn(ay)), 1.0)
-        if fast_t:
-            fx0, fy0 = magic_pair(bx * kx, cx, dx, ex, by * ay, cy, dy, ey)
-            ctr = 1.0 / math.sqrt(1.0 + xt * xt)
-        else:
-            fx0, fy0, ctr = magic_triple(bx * kx, cx, dx, ex, by * ay, cy, dy, ey, xt, ct, et)
-        dfx0 = _secant(fx0, kx, kxk)
-        fx = wx * (fx0 + svx)
-        fy = wy * (fy0 + svy)
-        slope = dfx0 * wx
-
-    t = dt * ctr * cosa  # 4.E73
-    mzr = 0.0
-    if dr != 0.0:
-        mzr = dr * cosa / math.sqrt(1.0 + (br * areq) * (br * areq))  # 4.E76 (C_r = 1)
-    s = p[b + L.MF_R0] * (p[b + L.MF_SSZ1] + p[b + L.MF_SSZ2] * fy * ifz0) * p[b + L.MF_LS]  # 4.E75
-    mz = -t * (fy - svyk) + mzr + s * fx  # 4.E71, 4.E72, 4.E74
 
     # --- relaxation lengths ---
     mode = p[b + L.MF_RLX_MODE]
@@ -351,12 +407,12 @@ def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
                 * p[b + L.MF_LSGKP]
             )
         if p[b + L.MF_PTY1] != 0.0 and p[b + L.MF_PTY2] != 0.0:
-            xt = fz * ifz0 / p[b + L.MF_PTY2]
+            xr = fz * ifz0 / p[b + L.MF_PTY2]
             ry = (
                 p[b + L.MF_PTY1]
                 * 2.0
-                * xt
-                / (1.0 + xt * xt)
+                * xr
+                / (1.0 + xr * xr)
                 * p[b + L.MF_R0]
                 * p[b + L.MF_LFZO]
                 * p[b + L.MF_LSGAL]
@@ -366,7 +422,119 @@ def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
             rx = abs(kxk) / p[b + L.MF_CFX]
         if p[b + L.MF_CFY] > 0.0:
             ry = abs(kya) / p[b + L.MF_CFY]
-    return fx, m * fy, m * mz, slope * iq * iq, max(rx, RLX_MIN), max(ry, RLX_MIN)
+    return (
+        True,
+        bx * kx,
+        cx,
+        dx,
+        ex,
+        by * ay,
+        cy,
+        dy,
+        ey,
+        xt,
+        ct,
+        et,
+        fast_t,
+        kx,
+        kxk,
+        svx,
+        svy,
+        gx,
+        gy,
+        svyk,
+        fmax,
+        dt * cosa,
+        mzr,
+        s_r0 * p[b + L.MF_SSZ1],
+        s_r0 * p[b + L.MF_SSZ2] * ifz0,
+        max(rx, RLX_MIN),
+        max(ry, RLX_MIN),
+        m,
+        iq,
+    )
+
+
+@kernel_inline
+def _mf_finish(q, fx0, fy0, ctr):
+    """One wheel's forces from ``_mf_prepare``'s tuple q and the chains' F_x0, F_y0 (without their
+    vertical shifts) and trail cosine."""
+    if not q[0]:
+        return 0.0, 0.0, 0.0, 0.0, q[25], q[26]
+    kx, kxk, svx, svy, gx, gy, svyk, fmax, tmul, mzr, s1, s2, rx, ry, m, iq = q[13:]
+    dfx0 = _secant(fx0, kx, kxk)
+    fx = gx * (fx0 + svx)  # 4.E50 (weighting) or the similarity direction share
+    fy = gy * (fy0 + svy) + svyk  # 4.E58
+    fr = math.sqrt(fx * fx + fy * fy)
+    if fr > fmax:
+        fx *= fmax / fr
+        fy *= fmax / fr
+    t = tmul * ctr  # 4.E73
+    mz = -t * (fy - svyk) + mzr + (s1 + s2 * fy) * fx  # 4.E71, 4.E72, 4.E74, 4.E75
+    return fx, m * fy, m * mz, dfx0 * gx * iq * iq, rx, ry
+
+
+@kernel
+def mf_forces(sx, sy, fz, mu, p, b, sgn, side):
+    """Steady-state Magic Formula forces of one wheel from the theoretical slips.
+
+    p: parameter vector, b: first index of the axle's tyre block, sgn: direction of travel in
+    [-1, 1], side: +1 for a left wheel, -1 for a right wheel.
+    Returns (F_x [N], F_y [N], M_z [N m], dF_x/dsigma_x [N], relaxation length x [m], y [m]).
+    """
+    q = _mf_prepare(sx, sy, fz, mu, p, b, sgn, side)
+    if q[12]:
+        fx0, fy0 = magic_pair(q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8])  # 4.E9, 4.E19
+        ctr = 1.0 / math.sqrt(1.0 + q[9] * q[9])
+    else:
+        fx0, fy0, ctr = magic_triple(q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8], q[9], q[10], q[11])
+    return _mf_finish(q, fx0, fy0, ctr)
+
+
+@kernel
+def mf_forces_pair(sx1, sy1, fz1, mu1, sgn1, sx2, sy2, fz2, mu2, sgn2, p, b):
+    """``mf_forces`` of an axle's left (1) and right (2) wheel, the six arctangent-sine chains of the
+    two wheels interleaved (``magic_six``) so that they overlap in the processor; same results."""
+    q = _mf_prepare(sx1, sy1, fz1, mu1, p, b, sgn1, 1.0)
+    r = _mf_prepare(sx2, sy2, fz2, mu2, p, b, sgn2, -1.0)
+    if q[12] and r[12]:
+        fx1, fy1, fx2, fy2 = magic_quad(
+            q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]
+        )
+        c1 = 1.0 / math.sqrt(1.0 + q[9] * q[9])
+        c2 = 1.0 / math.sqrt(1.0 + r[9] * r[9])
+    else:
+        fx1, fy1, c1, fx2, fy2, c2 = magic_six(
+            q[1],
+            q[2],
+            q[3],
+            q[4],
+            q[5],
+            q[6],
+            q[7],
+            q[8],
+            q[9],
+            q[10],
+            q[11],
+            r[1],
+            r[2],
+            r[3],
+            r[4],
+            r[5],
+            r[6],
+            r[7],
+            r[8],
+            r[9],
+            r[10],
+            r[11],
+        )
+        if q[12]:
+            c1 = 1.0 / math.sqrt(1.0 + q[9] * q[9])
+        if r[12]:
+            c2 = 1.0 / math.sqrt(1.0 + r[9] * r[9])
+    a = _mf_finish(q, fx1, fy1, c1)
+    c = _mf_finish(r, fx2, fy2, c2)
+    return a[0], a[1], a[2], a[3], a[4], a[5], c[0], c[1], c[2], c[3], c[4], c[5]
 
 
 @kernel

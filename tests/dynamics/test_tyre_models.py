@@ -13,7 +13,7 @@ import pytest
 
 from dynamics import layout as L
 from dynamics.model import tire_eval
-from dynamics.tires.magic_formula import mf_forces, mf_moments
+from dynamics.tires.magic_formula import mf_forces, mf_forces_pair, mf_moments
 from schemas.packing import pack_tire
 from schemas.profile import BrushTire, MagicFormulaTire, SimilarityTire, load_profile
 from schemas.tir import read_tir
@@ -349,6 +349,31 @@ def test_finite_everywhere(model):
                 for side in (1.0, -1.0):
                     out = _forces(b, sx, sy, 3000.0, 1.0, sgn, side)
                     assert all(math.isfinite(v) for v in out), (name, sx, sy, sgn, out)
+
+
+@pytest.mark.parametrize("path", [SEDAN_TIR, BUS_TIR], ids=["sedan-similarity", "bus-weighting"])
+def test_axle_pair_equals_two_single_wheels(path):
+    """The step evaluates an axle's two wheels together (``mf_forces_pair``, the chains interleaved):
+    bit for bit the single-wheel ``mf_forces`` of each, the file's asymmetries kept, a wheel without
+    load beside a loaded one included."""
+    b = pack_tire(_mf(path))
+    rng = np.random.default_rng(7)
+    cases = [(0.0, 0.0, 4000.0, 1.0, 1.0), (0.3, -0.2, 0.0, 1.0, 1.0), (0.1, 0.05, 3000.0, 0.0, -1.0)]
+    for _ in range(300):
+        cases.append(
+            (
+                rng.normal(0, 0.1),
+                rng.normal(0, 0.15),
+                rng.uniform(0.0, 9000.0),
+                rng.uniform(0.1, 1.2),
+                rng.choice([-1.0, -0.4, 0.0, 1.0]),
+            )
+        )
+    for k in range(len(cases) - 1):
+        one, two = cases[k], cases[k + 1]
+        got = mf_forces_pair(*one, *two, b, 0)
+        want = mf_forces(*one[:4], b, 0, one[4], 1.0) + mf_forces(*two[:4], b, 0, two[4], -1.0)
+        assert got == want, (one, two)
 
 
 def test_mirroring_for_the_other_side():
