@@ -1,7 +1,8 @@
 """``vdm node``: the model as a real-time zenoh service, one process, one vehicle, one rig.
 
-One thread runs a fixed-rate loop on absolute deadlines (sleep, then a short spin; SCHED_FIFO when
-permitted; every late tick counted; never a burst to catch up). A tick: poll the inputs
+One thread runs a fixed-rate loop on absolute deadlines (sleep, then a spin of ``--spin`` before the
+deadline; SCHED_FIFO and mlockall when permitted; the garbage collector frozen after start-up; every
+late tick counted; never a burst to catch up). A tick: poll the inputs
 (``RingChannel(1)`` subscribers, ``try_recv``: latest value wins), validate them, poll the control
 queryables, one compiled model step (``dynamics.integrator.step``, nogil), pack the outputs into
 preallocated records and ``put`` them (congestion control DROP, priority REAL_TIME). Status JSON goes
@@ -11,6 +12,7 @@ other CPU-bound thread in the process.
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -46,6 +48,7 @@ class NodeConfig:
     allow_fault_injection: bool = False
     max_swap_speed: float = 0.5  # [m/s] profile swaps only below this speed (or when paused)
     duration: float | None = None  # [s] stop after this wall time (tests, bench)
+    spin: float = 5e-4  # [s] busy-wait before each deadline (the rest of the period is slept)
     extra: dict = field(default_factory=dict)
 
 
@@ -206,13 +209,22 @@ class ScriptedDriver:
 
 # ------------------------------------------------------------------------------------------------
 def _try_realtime(mode: str) -> str:
+    """SCHED_FIFO for the calling (loop) thread, and its memory locked, where the process may."""
     if mode == "off":
         return "normal (realtime off)"
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-        return "SCHED_FIFO 10"
+        rt = "SCHED_FIFO 10"
     except (PermissionError, OSError, AttributeError) as e:
         return f"normal (SCHED_FIFO not permitted: {e.__class__.__name__})"
+    try:  # no page fault in the loop: mlockall(MCL_CURRENT | MCL_FUTURE)
+        import ctypes
+
+        if ctypes.CDLL("libc.so.6", use_errno=True).mlockall(3) == 0:
+            rt += ", memory locked"
+    except OSError:
+        pass
+    return rt
 
 
 class Node:
@@ -674,8 +686,24 @@ class Node:
 
     def run(self) -> int:
         self.rt = _try_realtime(self.cfg.realtime)
+        # the cyclic garbage collector: everything start-up made (numba, zenoh, pydantic: some 10^5
+        # objects) frozen out of its reach, and no automatic collection inside a tick; the young
+        # objects are collected once a second after a tick that left time to spare (a tick makes
+        # no reference cycles: reference counting frees what it allocates)
+        gc.collect()
+        gc.freeze()
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return self._loop()
+        finally:
+            if gc_was_enabled:
+                gc.enable()
+
+    def _loop(self) -> int:
         period = self.dt
-        spin = min(2e-4, 0.2 * period)
+        gc_every = max(1, int(self.cfg.rate))  # ticks between two collections of the young objects
+        spin = min(self.cfg.spin, 0.9 * period)
         status_every = max(1, int(round(self.cfg.rate / self.cfg.status_hz)))
         end = None if self.cfg.duration is None else time.perf_counter() + self.cfg.duration
         deadline = time.perf_counter()
@@ -701,6 +729,9 @@ class Node:
                     deadline = t  # never burst to catch up
                 continue
             rest = deadline - t - spin
+            if self.ticks % gc_every == 0 and rest > 0.5 * period:
+                gc.collect(1)
+                rest = deadline - perf() - spin
             if rest > 0:
                 sleep(rest)
             while perf() < deadline:
@@ -750,6 +781,12 @@ def add_node_arguments(ap) -> None:
     ap.add_argument("--driver-speed", type=float, default=20.0, help="scripted driver speed [m/s]")
     ap.add_argument("--duration", type=float, help="stop after this many seconds")
     ap.add_argument(
+        "--spin",
+        type=float,
+        default=0.5,
+        help="busy-wait this long [ms] before each deadline, sleep the rest (0-0.9 of the period)",
+    )
+    ap.add_argument(
         "--allow-fault-injection", action="store_true", help="accept ctl/run inject_fault (tests)"
     )
     add_zenoh_arguments(ap)
@@ -792,6 +829,7 @@ def main_node(args) -> int:
         driver_speed=args.driver_speed,
         allow_fault_injection=args.allow_fault_injection,
         duration=args.duration,
+        spin=max(0.0, args.spin) * 1e-3,
     )
     t0 = time.perf_counter()
     warm_up()
