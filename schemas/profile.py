@@ -605,7 +605,19 @@ class RoadParams(_Section):
 
 
 class CabinParams(_Section):
-    """Where the occupant sits: not model parameters (not packed), used by the node's outputs."""
+    """Where the occupant sits and the body's plan outline: not model parameters (not packed); used
+    by the node's outputs (head point) and the validation harness (cones of the lane change)."""
+
+    body_width: Finite = _param(
+        1.762, "m", "overall body width (Saab 9-3 sedan 2003: 1,762 mm, maker's data)", gt=0.5, lt=4
+    )
+    body_length: Finite = _param(
+        4.635, "m", "overall body length (Saab 9-3 sedan 2003: 4,635 mm, maker's data)", gt=1, lt=20
+    )
+    front_overhang: Finite = _param(
+        0.91, "m", "front bumper ahead of the front axle (Saab 9-3: length - wheelbase - rear overhang)",
+        ge=0, lt=5,
+    )
 
     head_point: tuple[Finite, Finite, Finite] = Field(
         (-0.28, 0.37, 0.60),

@@ -13,12 +13,9 @@ speed (no kick when the reference steps) through a first-order filter. Gear: the
 gives (replay of a measured gear), or automatic (up above ``up_rpm``, down below ``down_rpm``);
 during a shift the clutch is pressed and the throttle closed for ``shift_s``.
 
-``PathFollower``: pure pursuit with preview (Coulter 1992; the look-ahead form used by most driver
-models of handling tests): the target is the point of the path a look-ahead distance
-l_d = max(l_min, t_preview v_x) ahead of the rear axle along the path, the curvature to reach it is
-k = 2 sin(alpha) / l_d (alpha: the target's bearing from the heading), the road-wheel angle is the
-kinematic atan(L k) plus an understeer feed-forward K_us v^2 k, and the steering-wheel angle is
-that times the steering ratio, rate-limited like a driver's hands.
+``PathFollower``: steering with preview: feed-forward of the path's curvature a little ahead plus
+feedback on the lateral error projected a look-ahead distance ahead (Kapania and Gerdes 2015), or
+pure pursuit (Coulter 1992); the steering-wheel angle rate-limited like a driver's hands.
 
 ``ClosedLoop``: steps a ``service.simulation.Simulation`` in control intervals of ``control_dt``
 (5 ms), the steering-wheel angle ramped linearly across each interval (its rate is the ramp's) and
@@ -98,9 +95,19 @@ def road_load_throttle(p: np.ndarray, v: float, gear: int) -> float:
 class SpeedPID:
     """PID speed control on throttle and brake with gear selection (module docstring)."""
 
-    def __init__(self, p: np.ndarray, kp: float = 0.5, ki: float = 0.15, kd: float = 0.02,
-                 brake_kpa: float = 8000.0, up_rpm: float = 4500.0, down_rpm: float = 1400.0,
-                 shift_s: float = 0.3, d_filter_s: float = 0.05, feedforward: bool = True):
+    def __init__(
+        self,
+        p: np.ndarray,
+        kp: float = 0.5,
+        ki: float = 0.15,
+        kd: float = 0.02,
+        brake_kpa: float = 8000.0,
+        up_rpm: float = 4500.0,
+        down_rpm: float = 1400.0,
+        shift_s: float = 0.3,
+        d_filter_s: float = 0.05,
+        feedforward: bool = True,
+    ):
         self.p = p
         self.kp, self.ki, self.kd = kp, ki, kd
         self.brake_kpa = brake_kpa
@@ -178,6 +185,17 @@ class Path:
         if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.y))):
             raise ValueError("path coordinates must be finite")
         self.s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(self.x), np.diff(self.y)))))
+        # heading per point (unwrapped) and curvature d(heading)/ds, central differences
+        psi = np.unwrap(np.arctan2(np.gradient(self.y), np.gradient(self.x)))
+        self.psi = psi
+        ds = np.gradient(self.s)
+        self.kappa = np.gradient(psi) / np.where(ds > 0, ds, 1.0)
+
+    def heading(self, s: float) -> float:
+        return float(np.interp(s, self.s, self.psi))
+
+    def curvature(self, s: float) -> float:
+        return float(np.interp(s, self.s, self.kappa))
 
     @property
     def length(self) -> float:
@@ -210,11 +228,33 @@ class Path:
 
 
 class PathFollower:
-    """Pure pursuit with preview on a ``Path`` (module docstring)."""
+    """Path-following steering with preview (module docstring).
 
-    def __init__(self, path: Path, p: np.ndarray, preview_s: float = 0.6, min_lookahead: float = 5.0,
-                 understeer_gain: float = 0.0, max_sw: float = math.radians(720.0),
-                 max_sw_rate: float = math.radians(1200.0)):
+    ``mode="lookahead"`` (default): feed-forward of the path curvature ``preview_ff`` s ahead (the
+    kinematic angle atan(L k) plus the understeer term K_us v^2 k) and feedback on the lateral error
+    projected ahead, delta_fb = -k_p (e + x_la dpsi) with e the COG's offset from the path (left
+    positive), dpsi the heading error and x_la = max(l_min, ``preview_s`` v) the look-ahead distance
+    (Kapania and Gerdes, Vehicle System Dynamics 53(12), 2015: well damped at every speed).
+    ``mode="pure-pursuit"``: the circular arc from the rear axle to the path point x_la ahead
+    (Coulter 1992), curvature 2 sin(alpha) / x_la. Either way the steering-wheel angle is
+    SR delta, limited to ``max_sw`` and rate-limited to ``max_sw_rate`` like a driver's hands.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        p: np.ndarray,
+        preview_s: float = 0.6,
+        min_lookahead: float = 5.0,
+        understeer_gain: float = 0.0,
+        max_sw: float = math.radians(720.0),
+        max_sw_rate: float = math.radians(1200.0),
+        mode: str = "lookahead",
+        kp: float = 0.12,
+        preview_ff: float = 0.15,
+    ):
+        if mode not in ("lookahead", "pure-pursuit"):
+            raise ValueError(f"mode must be lookahead or pure-pursuit, not {mode!r}")
         self.path = path
         self.wheelbase = float(p[L.P_L1] + p[L.P_L2])
         self.l2 = float(p[L.P_L2])
@@ -224,27 +264,34 @@ class PathFollower:
         self.understeer_gain = understeer_gain  # [rad / (m/s^2)] road-wheel angle per lateral acceleration
         self.max_sw = max_sw
         self.max_sw_rate = max_sw_rate
+        self.mode = mode
+        self.kp = kp  # [rad/m] lookahead feedback gain
+        self.preview_ff = preview_ff  # [s] curvature feed-forward taken this far ahead
         self.index = 0
-        self.sw: float | None = None
+        self.sw = 0.0  # the hands start at the straight-ahead position (rate-limited from there)
         self.offset = 0.0  # lateral offset of the COG from the path [m] (left positive)
 
     def update(self, x: float, y: float, yaw: float, vx: float, h: float) -> float:
         """Steering-wheel angle [rad] for the next interval of h [s]."""
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        self.index, _, self.offset = self.path.nearest(x, y, max(0, self.index - 2), 400)
-        xr, yr = x - self.l2 * cy, y - self.l2 * sy  # rear axle
-        _, s_r, _ = self.path.nearest(xr, yr, max(0, self.index - 50), 450)
+        self.index, s_c, self.offset = self.path.nearest(x, y, max(0, self.index - 2), 400)
         ld = max(self.min_lookahead, self.preview_s * abs(vx))
-        tx, ty = self.path.point(s_r + ld)
-        dx, dy = tx - xr, ty - yr
-        alpha = math.atan2(-sy * dx + cy * dy, cy * dx + sy * dy)
-        ld_true = max(math.hypot(dx, dy), 1e-3)
-        k = 2.0 * math.sin(alpha) / ld_true
-        delta = math.atan(self.wheelbase * k) + self.understeer_gain * vx * vx * k
+        if self.mode == "lookahead":
+            k = self.path.curvature(s_c + self.preview_ff * abs(vx))
+            dpsi = (yaw - self.path.heading(s_c) + math.pi) % (2.0 * math.pi) - math.pi
+            delta = math.atan(self.wheelbase * k) + self.understeer_gain * vx * vx * k
+            delta -= self.kp * (self.offset + ld * dpsi)
+        else:
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            xr, yr = x - self.l2 * cy, y - self.l2 * sy  # rear axle
+            _, s_r, _ = self.path.nearest(xr, yr, max(0, self.index - 50), 450)
+            tx, ty = self.path.point(s_r + ld)
+            dx, dy = tx - xr, ty - yr
+            alpha = math.atan2(-sy * dx + cy * dy, cy * dx + sy * dy)
+            k = 2.0 * math.sin(alpha) / max(math.hypot(dx, dy), 1e-3)
+            delta = math.atan(self.wheelbase * k) + self.understeer_gain * vx * vx * k
         sw = min(max(self.ratio * delta, -self.max_sw), self.max_sw)
-        if self.sw is not None:
-            lim = self.max_sw_rate * h
-            sw = self.sw + min(max(sw - self.sw, -lim), lim)
+        lim = self.max_sw_rate * h
+        sw = self.sw + min(max(sw - self.sw, -lim), lim)
         self.sw = sw
         return sw
 

@@ -363,14 +363,18 @@ def brake(profile=None, dt: float = 1e-3, speed: float = 100.0 / KMH, pressure: 
     return Result(t, ys, us, _rnd(metrics))
 
 
-def coast(profile=None, dt: float = 1e-3, speed: float = 100.0 / KMH, duration: float = 60.0) -> Result:
-    """Coast-down from ``speed`` [m/s] in neutral, no pedals, for ``duration`` s.
+def coast(profile=None, dt: float = 1e-3, speed: float = 100.0 / KMH, duration: float = 60.0,
+          slope: float = 0.0) -> Result:
+    """Coast-down from ``speed`` [m/s] in neutral, no pedals, for ``duration`` s, on a road of
+    ``slope`` percent (uphill positive; downhill the car tends to the speed where gravity balances
+    drag and rolling resistance).
 
     ``decel_at_100_ms2`` is the mean deceleration over 0.2-1 s, i.e. at the start speed (100 km/h).
     """
     sim = _sim(profile, dt)
-    sim.set_inputs(throttle=0.0, clutch=0.0, gear=0, brake_kpa=0.0)
-    sim.reset(speed=speed, gear=0)
+    grade = math.atan(slope / 100.0)
+    sim.set_inputs(throttle=0.0, clutch=0.0, gear=0, brake_kpa=0.0, slope=grade)
+    sim.reset(speed=speed, gear=0, slope=grade)
     n = int(round(duration / dt))
     us = sim.input_array(n)
     ys = sim.run(us)
@@ -384,6 +388,7 @@ def coast(profile=None, dt: float = 1e-3, speed: float = 100.0 / KMH, duration: 
         "coast_distance_m": float(_path(ys)[-1]),
         "t_to_80_kmh_s": _cross_time_down(t, v * KMH, 80.0),
         "duration_s": float(t[-1]),
+        "slope_pct": float(slope),
     }
     return Result(t, ys, us, _rnd(metrics))
 
@@ -553,7 +558,7 @@ def step_steer(profile=None, dt: float = 1e-3, speed: float = 22.2, angle: float
     return Result(t, ys, us, _rnd(metrics))
 
 
-SWEEP_FREQS = (0.5, 1.0, 2.0)
+SWEEP_FREQS = (0.2, 0.5, 1.0, 1.5, 2.0, 2.5)
 
 
 def _freq_key(f: float) -> str:
@@ -1094,6 +1099,12 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
         "  sine-sweep  steering sine --angle deg (20), 0.2 -> 3 Hz over 40 s, at --speed\n"
         "  standstill  braked at 3000 kPa on --slope percent (12), steering 180 deg, 60 s\n"
         "  inputs FILE replay a CSV: column t [s] plus any input names (dynamics/layout.py U_NAMES)\n"
+        "closed-loop and stress manoeuvres (service/validation.py; drivers: service/drivers.py):\n"
+        "  circle-radius  ISO 4138 constant radius --radius m (40), speed raised to the limit, --direction\n"
+        "  lane-change    ISO 3888-1 double lane change at --speed (60 km/h), --direction, --search\n"
+        "  elasticity     80-120 km/h full throttle in --gear (4)\n"
+        "  split-mu-brake braking at --pressure kPa (8000) from --speed (80 km/h), --low-side, --steering\n"
+        "  sine-dwell     FMVSS 126 sine with dwell at --speed (80 km/h), --scale (6.5) or --angle deg\n"
     )
     parser.add_argument("manoeuvre", choices=list(MANOEUVRES), metavar="MANOEUVRE",
                         help=f"one of {', '.join(MANOEUVRES)}")
@@ -1129,6 +1140,28 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
                         "the profile's at the static loads), a .tir file or a profile")
     parser.add_argument("--switch-tire-at", action="append", metavar="T:MODEL",
                         help="switch the tyres at T seconds during the run (repeatable)")
+    parser.add_argument("--radius", type=float, help="circle-radius: circle radius [m] (40)")
+    parser.add_argument("--search", action="store_true",
+                        help="lane-change: also find the highest speed passed")
+    parser.add_argument("--low-side", choices=["left", "right"],
+                        help="split-mu-brake: low-friction side (right)")
+    parser.add_argument("--steering", choices=["fixed", "driver"],
+                        help="split-mu-brake: steering held straight (fixed) or the path follower (driver)")
+    parser.add_argument("--scale", type=float,
+                        help="sine-dwell: amplitude in multiples of the 0.3 g angle (6.5)")
+
+
+ALLOWED_OPTIONS = {  # which command-line options each manoeuvre takes (service/validation.py adds its own)
+    "accel": {"shift_rpm"},
+    "top-speed": {"speed", "gear", "duration"},
+    "brake": {"speed", "pressure"},
+    "coast": {"speed", "duration", "slope"},
+    "circle": {"speed", "direction", "rate", "duration", "gear"},
+    "step-steer": {"speed", "angle", "duration", "gear"},
+    "sine-sweep": {"speed", "angle", "duration", "gear"},
+    "standstill": {"slope", "pressure", "duration", "angle"},
+    "inputs": {"speed", "gear"},
+}
 
 
 def _options(args) -> tuple[dict, list[str]]:
@@ -1136,17 +1169,7 @@ def _options(args) -> tuple[dict, list[str]]:
     name = args.manoeuvre
     speed = args.speed if args.speed is not None else (
         args.speed_kmh / KMH if getattr(args, "speed_kmh", None) is not None else None)
-    allowed = {
-        "accel": {"shift_rpm"},
-        "top-speed": {"speed", "gear", "duration"},
-        "brake": {"speed", "pressure"},
-        "coast": {"speed", "duration"},
-        "circle": {"speed", "direction", "rate", "duration", "gear"},
-        "step-steer": {"speed", "angle", "duration", "gear"},
-        "sine-sweep": {"speed", "angle", "duration", "gear"},
-        "standstill": {"slope", "pressure", "duration", "angle"},
-        "inputs": {"speed", "gear"},
-    }[name]
+    allowed = ALLOWED_OPTIONS[name]
     given = {
         "speed": speed,
         "pressure": args.pressure,
@@ -1157,6 +1180,11 @@ def _options(args) -> tuple[dict, list[str]]:
         "gear": args.gear,
         "duration": args.duration,
         "shift_rpm": args.shift_rpm,
+        "radius": getattr(args, "radius", None),
+        "search": True if getattr(args, "search", False) else None,
+        "low_side": getattr(args, "low_side", None),
+        "steering": getattr(args, "steering", None),
+        "scale": getattr(args, "scale", None),
     }
     opts = {}
     ignored = []
@@ -1241,3 +1269,6 @@ def main_simulate(args) -> int:
     else:
         print(format_table(name, meta, res.metrics))
     return 0
+
+
+import service.validation  # noqa: E402, F401 - registers the closed-loop manoeuvres

@@ -328,6 +328,9 @@ for s,n,u,d,v in PARAM:
         t.append(""); t.append(f"[{s}]")
         sec = s
     t.append(f"{n} = {v!r}  # [{u}] {d}")
-t += ["", "[cabin]", "head_point = [-0.28, 0.37, 0.60]  # [m] driver's head from the COG (x fwd, y left, z up); estimate, not in thesis"]
+t += ["", "[cabin]", "head_point = [-0.28, 0.37, 0.60]  # [m] driver's head from the COG (x fwd, y left, z up); estimate, not in thesis",
+      "body_width = 1.762  # [m] overall width, Saab 9-3 sedan 2003 (maker's data, not in thesis)",
+      "body_length = 4.635  # [m] overall length, Saab 9-3 sedan 2003 (maker's data, not in thesis)",
+      "front_overhang = 0.91  # [m] front bumper ahead of the front axle (estimate)"]
 open(ROOT + "/profiles/saab-9-3.toml","w").write("\n".join(t)+"\n")
 print(len(PARAM), len(DERIVED))
