@@ -60,6 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulate_arguments(sp)
     sp.set_defaults(func=_lazy("service.manoeuvres", "main_simulate"))
 
+    rp = sub.add_parser("replay", help="replay a measured run (measured steering and speed) and compare")
+    from service.replay import add_replay_arguments
+
+    add_replay_arguments(rp)
+    rp.set_defaults(func=_lazy("service.replay", "main_replay"))
+
     np_ = sub.add_parser("node", help="run the model as a real-time zenoh node (one rig)")
     from service.node import add_node_arguments
 
