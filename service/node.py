@@ -40,7 +40,7 @@ class NodeConfig:
     head_point: tuple[float, float, float] | None = None  # [m] body frame, from the COG
     realtime: str = "auto"  # auto | off
     start: str = "running"  # running | paused
-    driver: str = "external"  # external | lane-change | circle | idle
+    driver: str = "external"  # external | lane-change | iso-lane-change | circle | idle
     driver_speed: float = 20.0  # [m/s] scripted driver target speed
     status_hz: float = 4.0
     safe_brake_kpa: float = 4000.0  # safe-input policy: brake ramps to this pressure
@@ -207,6 +207,22 @@ class ScriptedDriver:
             u[L.U_STEER_SW_RATE] = 0.0
 
 
+SCRIPTED_MODES = ("lane-change", "iso-lane-change", "circle", "idle")
+
+
+def make_scripted_driver(mode: str, speed: float, profile, p):
+    """A scripted driver: ``iso-lane-change`` is the validation suite's closed-loop ISO 3888-1 driver
+    (``service.validation.TrackDriver``, path follower and PID speed control), the others
+    ``ScriptedDriver``."""
+    if mode == "iso-lane-change":
+        from service.validation import TrackDriver
+
+        drv = TrackDriver(speed, p, profile.cabin.body_width)
+        drv.mode = mode
+        return drv
+    return ScriptedDriver(mode, speed, profile)
+
+
 # ------------------------------------------------------------------------------------------------
 def _try_realtime(mode: str) -> str:
     """SCHED_FIFO for the calling (loop) thread, and its memory locked, where the process may."""
@@ -359,7 +375,7 @@ class Node:
         old = self.sim.profile.profile_hash()
         self.sim.set_profile(prof)  # packs and validates first; applied whole between two ticks
         if self.script is not None:
-            self.script = ScriptedDriver(self.script.mode, self.script.speed, prof)
+            self.script = make_scripted_driver(self.script.mode, self.script.speed, prof, self.sim.p)
         self._profile_hash_int = wire.hash_to_int(prof.profile_hash())
         return {**self._profile_info(), "old_hash": old}
 
@@ -417,7 +433,9 @@ class Node:
             self.fault = None
             self.inject_fault = False
             if self.script is not None:
-                self.script = ScriptedDriver(self.script.mode, self.script.speed, self.sim.profile)
+                self.script = make_scripted_driver(
+                    self.script.mode, self.script.speed, self.sim.profile, self.sim.p
+                )
             if "running" in req:
                 self.running = bool(req["running"])
         elif action == "inject_fault":
@@ -434,14 +452,14 @@ class Node:
         mode = req.get("mode", "external")
         if mode == "external":
             self.script = None
-        elif mode in ("lane-change", "circle", "idle"):
+        elif mode in SCRIPTED_MODES:
             speed = req.get("speed", self.cfg.driver_speed)
             if isinstance(speed, bool) or not isinstance(speed, int | float) or not 0.0 <= speed <= 60.0:
                 raise ControlError("invalid", f"driver speed {speed!r} m/s outside [0, 60]")
-            self.script = ScriptedDriver(mode, float(speed), self.sim.profile)
+            self.script = make_scripted_driver(mode, float(speed), self.sim.profile, self.sim.p)
         else:
             raise ControlError(
-                "invalid", f"unknown driver mode {mode!r} (external, lane-change, circle, idle)"
+                "invalid", f"unknown driver mode {mode!r} (external, {', '.join(SCRIPTED_MODES)})"
             )
         self.driver_mode = mode
         return {"mode": mode, **({"speed": self.script.speed} if self.script else {})}
@@ -777,7 +795,7 @@ def add_node_arguments(ap) -> None:
     )
     ap.add_argument("--realtime", choices=["auto", "off"], default="auto", help="SCHED_FIFO when permitted")
     ap.add_argument("--start", choices=["running", "paused"], default="running")
-    ap.add_argument("--driver", choices=["external", "lane-change", "circle", "idle"], default="external")
+    ap.add_argument("--driver", choices=["external", *SCRIPTED_MODES], default="external")
     ap.add_argument("--driver-speed", type=float, default=20.0, help="scripted driver speed [m/s]")
     ap.add_argument("--duration", type=float, help="stop after this many seconds")
     ap.add_argument(

@@ -47,10 +47,10 @@ def body_dimensions(sim) -> tuple[float, float, float]:
     return float(cab.body_width), float(cab.body_length), float(cab.front_overhang)
 
 
-def iso3888_track(width: float, direction: str = "left", x0: float = 0.0) -> dict:
+def iso3888_track(width: float, direction: str = "left", x0: float = 0.0, lead_in: float = 60.0) -> dict:
     """The coned lanes of ISO 3888-1 (module docstring): a list of (x_start, x_end, y_right, y_left)
     [m] for the coned sections, and the driver's reference path (lane centres joined by cosine
-    transitions over the free sections), starting at x0."""
+    transitions over the free sections): the cones start at x0, the path ``lead_in`` m before."""
     s = 1.0 if direction == "left" else -1.0
     w1 = 1.1 * width + 0.25
     w3 = 1.2 * width + 0.25
@@ -65,7 +65,7 @@ def iso3888_track(width: float, direction: str = "left", x0: float = 0.0) -> dic
     c1 = 0.5 * w1
     c3 = 3.5 + 0.5 * w3
     c5 = 0.5 * w5
-    xs = np.linspace(x0 - 60.0, x0 + 185.0, 2451)
+    xs = np.linspace(x0 - lead_in, x0 + 185.0, int(round((185.0 + lead_in) * 10)) + 1)
     xr = xs - x0
     # the reference path: lane centres joined by raised-cosine transitions from the end of a coned
     # section to ``lead`` m before the next one (a driver who is in the lane before its first cone)
@@ -492,3 +492,47 @@ M.ALLOWED_OPTIONS.update(
         "sine-dwell": {"speed", "angle", "direction", "scale"},
     }
 )
+
+
+class TrackDriver:
+    """The node's scripted ``iso-lane-change`` driver: the ISO 3888-1 track repeated every ``period``
+    m along the world x axis (the first cone at x = 80 m, 330 m, ...), followed by the
+    ``PathFollower`` at ``speed`` held by the ``SpeedPID``, both updated every ``control_dt`` s (the
+    steering ramped in between), so a rig shows the closed-loop manoeuvre of the offline suite
+    without a cabin. Same ``inputs(t, y, dt, u)`` as the node's other scripted drivers."""
+
+    LEAD = 80.0  # [m]
+
+    def __init__(
+        self, speed: float, p: np.ndarray, width: float, period: float = 250.0, control_dt: float = 0.005
+    ):
+        self.speed = float(speed)
+        self.period = period
+        self.control_dt = control_dt
+        # each copy of the track begins LEAD m into its period (a reset puts the car at x = 0)
+        self.follower = PathFollower(
+            iso3888_track(width, "left", x0=self.LEAD, lead_in=self.LEAD + 20.0)["path"], p, preview_s=0.8
+        )
+        self.pid = SpeedPID(p)
+        self.t_next: float | None = None
+        self.t_cmd = 0.0
+        self.sw0 = self.sw1 = 0.0
+        self.pedals = (0.0, 0.0, 0.0, 1)
+        self.x_local_last = None
+
+    def inputs(self, t: float, y: np.ndarray, dt: float, u: np.ndarray) -> None:
+        h = self.control_dt
+        if self.t_next is None or t >= self.t_next - 1e-9:
+            x_loc = float(y[L.Y_X]) % self.period
+            if self.x_local_last is not None and x_loc < self.x_local_last - 0.5 * self.period:
+                self.follower.index = 0  # the next copy of the track
+            self.x_local_last = x_loc
+            self.sw0 = self.sw1
+            self.sw1 = self.follower.update(x_loc, float(y[L.Y_Y]), float(y[L.Y_YAW]), float(y[L.Y_VX]), h)
+            self.pedals = self.pid.update(self.speed, float(y[L.Y_VX]), h)
+            self.t_cmd = t
+            self.t_next = t + h
+        frac = min(1.0, (t - self.t_cmd + 0.5 * dt) / h)
+        u[L.U_STEER_SW] = self.sw0 + (self.sw1 - self.sw0) * frac
+        u[L.U_STEER_SW_RATE] = (self.sw1 - self.sw0) / h
+        u[L.U_THROTTLE], u[L.U_BRAKE_KPA], u[L.U_CLUTCH], u[L.U_GEAR] = self.pedals

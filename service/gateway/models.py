@@ -243,7 +243,7 @@ class RunResult(_Closed):
 
 
 class DriverRequest(_Request):
-    mode: Literal["external", "lane-change", "circle", "idle"] = Field(
+    mode: Literal["external", "lane-change", "iso-lane-change", "circle", "idle"] = Field(
         description="external: inputs on in/driver (a cabin); the others are built-in scripted drivers"
     )
     speed: FiniteFloat | None = Field(None, ge=0, le=60, description="[m/s] scripted driver target speed")

@@ -264,3 +264,25 @@ def test_cli_runs_a_closed_loop_manoeuvre(tmp_path):
     assert out.returncode == 0, out.stderr
     m = json.loads(out.stdout)
     assert m["passed"] is True and m["speed_kmh"] == pytest.approx(50.0)
+
+
+def test_node_track_driver_drives_the_iso_track_twice():
+    """The node's scripted iso-lane-change driver (called every 1 ms tick like the node does) keeps
+    the car inside the cones of two consecutive copies of the ISO 3888-1 track at 50 km/h."""
+    from service.node import make_scripted_driver
+
+    sim = Simulation("saab-9-3", dt=1e-3)
+    sim.reset(speed=50 / 3.6, gear=3)
+    drv = make_scripted_driver("iso-lane-change", 50 / 3.6, sim.profile, sim.p)
+    n = int(480.0 / (50 / 3.6) / 1e-3)
+    ys = np.zeros((n, L.N_Y))
+    for k in range(n):
+        drv.inputs(sim.time, sim.y, 1e-3, sim.u)
+        sim.step(1)
+        ys[k] = sim.y
+    width, length, fo = V.body_dimensions(sim)
+    for base in (80.0, 330.0):
+        lanes = V.iso3888_track(width, "left", x0=base)["lanes"]
+        assert V.cone_violations(ys, lanes, width, length, fo, float(sim.p[L.P_L1]))[0] == 0, base
+    assert ys[-1, L.Y_X] > 460.0
+    assert np.max(np.abs(ys[2000:, L.Y_VX] - 50 / 3.6)) < 0.5
