@@ -66,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_arguments(rp)
     rp.set_defaults(func=_lazy("service.replay", "main_replay"))
 
+    rep = sub.add_parser("report", help="run the validation suite and write an HTML report")
+    from service.report import add_report_arguments
+
+    add_report_arguments(rep)
+    rep.set_defaults(func=_lazy("service.report", "main_report"))
+
     np_ = sub.add_parser("node", help="run the model as a real-time zenoh node (one rig)")
     from service.node import add_node_arguments
 

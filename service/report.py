@@ -1,0 +1,521 @@
+"""``vdm report``: the validation suite for one or more profiles and tyre models, as one HTML page.
+
+Every configuration (profile x tyre model) runs every manoeuvre of the suite (``SUITES``: ``full``
+is the thesis' chapter 9 programme plus the ISO / FMVSS stress cases, ``quick`` a short one for
+tests and a first look); the page has, per manoeuvre, one figure with every configuration on the
+same axes and a metrics table with the configurations side by side, and a summary table first.
+Where a profile is one of the commonroad-vehicle-models vehicles (``service.peer.PEER_PROFILES``),
+that package's multi-body model is driven with the same steering and speed (``service.peer``) and
+drawn dashed on the same plots (``--peer auto``; ``off`` skips it). The page is self-contained (the
+PNG figures inlined as base64, no scripts); beside it ``metrics.json`` has every number.
+Progress goes to stderr as a bar per run.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import io
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dynamics import layout as L
+from service import manoeuvres as M
+
+KMH = M.KMH
+
+# (key, manoeuvre, options, title); the sweep at the thesis' three speeds
+SUITES = {
+    "full": [
+        (
+            "circle-radius",
+            "circle-radius",
+            {},
+            "ISO 4138 steady-state circular driving, constant radius 40 m",
+        ),
+        ("step-steer", "step-steer", {"speed": 80 / KMH}, "ISO 7401 step steer, 80 km/h"),
+        ("sweep-40", "sine-sweep", {"speed": 40 / KMH, "f1": 2.5}, "Sine sweep 0.2-2.5 Hz, 40 km/h"),
+        ("sweep-60", "sine-sweep", {"speed": 60 / KMH, "f1": 2.5}, "Sine sweep 0.2-2.5 Hz, 60 km/h"),
+        ("sweep-80", "sine-sweep", {"speed": 80 / KMH, "f1": 2.5}, "Sine sweep 0.2-2.5 Hz, 80 km/h"),
+        ("lane-change", "lane-change", {"search": True}, "ISO 3888-1 double lane change, 60 km/h"),
+        ("accel", "accel", {}, "Acceleration 0-100 km/h"),
+        ("elasticity", "elasticity", {}, "Elasticity 80-120 km/h in 4th"),
+        ("brake", "brake", {}, "Braking from 100 km/h to standstill"),
+        ("coast", "coast", {}, "Coast-down from 100 km/h in neutral"),
+        ("split-mu", "split-mu-brake", {}, "Split-friction braking from 80 km/h (steering fixed)"),
+        ("sine-dwell", "sine-dwell", {}, "Sine with dwell (FMVSS 126), 80 km/h"),
+    ],
+    "quick": [
+        ("step-steer", "step-steer", {"speed": 60 / KMH, "duration": 3.0}, "ISO 7401 step steer, 60 km/h"),
+        ("lane-change", "lane-change", {}, "ISO 3888-1 double lane change, 60 km/h"),
+        ("brake", "brake", {}, "Braking from 100 km/h to standstill"),
+    ],
+}
+PEER_MANOEUVRES = {"step-steer", "sine-sweep", "lane-change", "sine-dwell"}
+SUMMARY = [
+    ("circle-radius", "understeer_gradient_deg_per_g", "understeer gradient [deg/g]"),
+    ("circle-radius", "roll_gradient_deg_per_g", "roll gradient [deg/g]"),
+    ("circle-radius", "limit_ay_g", "limit a_y [g]"),
+    ("step-steer", "yaw_rate_response_time_s", "yaw-rate response time [s]"),
+    ("step-steer", "yaw_rate_overshoot_pct", "yaw-rate overshoot [%]"),
+    ("lane-change", "passed", "lane change passed at 60 km/h"),
+    ("lane-change", "max_speed_passed_kmh", "lane change: max speed passed [km/h]"),
+    ("accel", "t_0_100_s", "0-100 km/h [s]"),
+    ("elasticity", "t_80_120_s", "80-120 km/h [s]"),
+    ("brake", "stopping_distance_m", "stopping distance from 100 km/h [m]"),
+    ("brake", "mfdd_ms2", "MFDD [m/s^2]"),
+    ("split-mu", "yaw_angle_end_deg", "split-mu: yaw angle at rest [deg]"),
+    ("sine-dwell", "yrr_1_0s_pct", "sine with dwell: YRR at 1.0 s [%]"),
+    ("sine-dwell", "lateral_displacement_1_07s_m", "sine with dwell: lateral displacement [m]"),
+]
+
+
+class Progress:
+    """A bar on stderr: ``[#####.....] 5/12 saab-9-3 / brush  lane-change  3.2 s``."""
+
+    def __init__(self, total: int, stream=None, width: int = 30):
+        self.total = max(total, 1)
+        self.done = 0
+        self.stream = stream if stream is not None else sys.stderr
+        self.width = width
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t0 = time.perf_counter()
+
+    def show(self, what: str) -> None:
+        k = int(self.width * self.done / self.total)
+        bar = "#" * k + "." * (self.width - k)
+        line = f"[{bar}] {self.done}/{self.total} {what}  {time.perf_counter() - self.t0:.1f} s"
+        if self.tty:
+            self.stream.write("\r" + line[:150].ljust(150))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def step(self, what: str) -> None:
+        self.done += 1
+        self.show(what)
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def configurations(profiles, tires) -> list[tuple[str, str | None]]:
+    """(profile, tyre) pairs; tyre None = the profile's own."""
+    profiles = list(profiles) or ["saab-9-3"]
+    tires = list(tires) or [None]
+    return [(p, t) for p in profiles for t in tires]
+
+
+def _label(profile: str, tire: str | None) -> str:
+    return f"{profile} / {tire or 'own tyres'}"
+
+
+def _load(profile: str, tire: str | None):
+    from schemas.profile import load_profile
+    from service.simulation import profile_with_tire
+
+    prof = load_profile(profile)
+    if tire is not None:
+        prof = profile_with_tire(prof, tire)
+    return prof
+
+
+def _peer_vehicle(profile_name: str) -> int | None:
+    try:
+        from service.peer import PEER_PROFILES
+    except ImportError:  # commonroad-vehicle-models missing: no peer
+        return None
+    for vid, name in PEER_PROFILES.items():
+        if name == profile_name:
+            return vid
+    return None
+
+
+def run_suite(
+    profiles=(),
+    tires=(),
+    suite: str = "full",
+    dt: float = 1e-3,
+    peer: str = "auto",
+    progress: Progress | None = None,
+) -> dict:
+    """Run the suite; returns {"configs": [...], "runs": {config label: {key: {"result", "metrics",
+    "peer"}}}, "suite": [...]}. A run that fails is recorded with its error, the others go on."""
+    if suite not in SUITES:
+        raise ValueError(f"unknown suite {suite!r}; one of {', '.join(SUITES)}")
+    if peer not in ("auto", "off"):
+        raise ValueError(f"peer must be auto or off, not {peer!r}")
+    confs = configurations(profiles, tires)
+    loaded = {}
+    for p, t in confs:  # validate every configuration before running anything
+        loaded[(p, t)] = _load(p, t)
+    items = SUITES[suite]
+    prog = progress if progress is not None else Progress(len(confs) * len(items))
+    runs: dict = {}
+    for (p, t), prof in loaded.items():
+        label = _label(p, t)
+        runs[label] = {}
+        vid = _peer_vehicle(p) if peer == "auto" else None
+        for key, name, opts, _title in items:
+            prog.show(f"{label}  {key}")
+            entry: dict = {}
+            try:
+                res = M.run_manoeuvre(name, prof, dt, **opts)
+                entry["result"] = res
+                entry["metrics"] = res.metrics
+                if vid is not None and name in PEER_MANOEUVRES:
+                    from service.peer import run_peer
+
+                    entry["peer"] = run_peer(res, vehicle_id=vid, dt=2e-3, profile=prof)
+            except Exception as e:  # noqa: BLE001 - a failing run is reported, the suite goes on
+                entry["error"] = f"{e.__class__.__name__}: {e}"
+            runs[label][key] = entry
+            prog.step(f"{label}  {key}")
+    prog.close()
+    return {
+        "configs": [_label(p, t) for p, t in confs],
+        "runs": runs,
+        "suite": items,
+        "peer_vehicles": {_label(p, t): _peer_vehicle(p) for p, t in confs if peer == "auto"},
+    }
+
+
+# ---------------------------------------------------------------------------------------------- plots
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _series(entries, fn_model, fn_peer=None):
+    """[(label, x, y, dashed)] for every configuration (and its peer)."""
+    out = []
+    for label, e in entries:
+        r = e.get("result")
+        if r is None:
+            continue
+        x, y = fn_model(r)
+        out.append((label, x, y, False))
+        if fn_peer is not None and e.get("peer") is not None:
+            px, py = fn_peer(r, e["peer"])
+            out.append((f"{label}: commonroad MB peer", px, py, True))
+    return out
+
+
+def _axes_plot(ax, series, xlabel, ylabel):
+    for label, x, y, dashed in series:
+        ax.plot(x, y, "--" if dashed else "-", lw=1.0, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if series:
+        ax.legend(fontsize=7, loc="best")
+
+
+def figure(name: str, entries) -> str | None:
+    """The comparison figure of one manoeuvre (base64 PNG), every configuration on the same axes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    deg = math.degrees
+
+    def col(i, k=1.0):
+        return lambda r: (r.t, r.ys[:, i] * k)
+
+    def pcol(key, k=1.0):
+        return lambda r, pe: (pe["t"], np.asarray(pe[key]) * k)
+
+    panels = []
+    if name == "circle-radius":
+        g = 9.81
+        panels = [
+            (
+                lambda r: (r.ys[:, L.Y_AY] / g, np.degrees(r.ys[:, L.Y_STEER_SW])),
+                None,
+                "a_y [g]",
+                "steering-wheel angle [deg]",
+            ),
+            (lambda r: (r.ys[:, L.Y_AY] / g, np.degrees(r.ys[:, L.Y_ROLL])), None, "a_y [g]", "roll [deg]"),
+            (
+                lambda r: (
+                    r.ys[:, L.Y_AY] / g,
+                    np.degrees(np.arctan2(r.ys[:, L.Y_VY], np.maximum(r.ys[:, L.Y_VX], 0.1))),
+                ),
+                None,
+                "a_y [g]",
+                "body slip angle [deg]",
+            ),
+            (col(L.Y_VX, KMH), None, "time [s]", "speed [km/h]"),
+        ]
+    elif name in ("step-steer", "sine-dwell"):
+        panels = [
+            (col(L.Y_STEER_SW, deg(1.0)), None, "time [s]", "steering-wheel angle [deg]"),
+            (col(L.Y_WZ, deg(1.0)), pcol("wz", deg(1.0)), "time [s]", "yaw rate [deg/s]"),
+            (col(L.Y_AY), pcol("ay"), "time [s]", "lateral acceleration [m/s^2]"),
+            (col(L.Y_ROLL, deg(1.0)), pcol("roll", deg(1.0)), "time [s]", "roll [deg]"),
+        ]
+    elif name == "sine-sweep":
+        freqs = np.linspace(0.2, 2.5, 24)
+
+        def frf(r, y, k=1.0):
+            n0 = int(np.searchsorted(r.t, 1.0))
+            u = r.us[n0:, L.U_STEER_SW]
+            h = M.transfer_function(u, y[n0:], float(r.t[1] - r.t[0]), freqs, 0.06) * k
+            return h
+
+        def gain(sig, k=1.0, peer_key=None):
+            m = lambda r: (freqs, np.abs(frf(r, r.ys[:, sig], k)))  # noqa: E731
+            p = (lambda r, pe: (freqs, np.abs(frf(r, np.asarray(pe[peer_key]), k)))) if peer_key else None
+            return m, p
+
+        def phase(sig, peer_key=None):
+            m = lambda r: (freqs, np.degrees(np.unwrap(np.angle(frf(r, r.ys[:, sig])))))  # noqa: E731
+            p = (
+                (lambda r, pe: (freqs, np.degrees(np.unwrap(np.angle(frf(r, np.asarray(pe[peer_key])))))))
+                if peer_key
+                else None
+            )
+            return m, p
+
+        gy, gyp = gain(L.Y_WZ, 1.0, "wz")
+        py_, pyp = phase(L.Y_WZ, "wz")
+        ga, gap = gain(L.Y_AY, math.pi / 180.0, "ay")
+        pa, pap = phase(L.Y_AY, "ay")
+        panels = [
+            (gy, gyp, "frequency [Hz]", "yaw rate / steering-wheel angle [1/s]"),
+            (py_, pyp, "frequency [Hz]", "yaw-rate phase [deg]"),
+            (ga, gap, "frequency [Hz]", "a_y / steering-wheel angle [(m/s^2)/deg]"),
+            (pa, pap, "frequency [Hz]", "a_y phase [deg]"),
+        ]
+    elif name == "lane-change":
+        panels = [
+            (
+                lambda r: (r.ys[:, L.Y_X], r.ys[:, L.Y_Y]),
+                lambda r, pe: (pe["x"], pe["y"]),
+                "x [m]",
+                "y [m] (path, cones)",
+            ),
+            (
+                lambda r: (r.ys[:, L.Y_X], r.ys[:, L.Y_AY]),
+                lambda r, pe: (pe["x"], pe["ay"]),
+                "x [m]",
+                "lateral acceleration [m/s^2]",
+            ),
+            (
+                lambda r: (r.ys[:, L.Y_X], np.degrees(r.ys[:, L.Y_STEER_SW])),
+                None,
+                "x [m]",
+                "steering-wheel angle [deg]",
+            ),
+            (
+                lambda r: (r.ys[:, L.Y_X], np.degrees(r.ys[:, L.Y_WZ])),
+                lambda r, pe: (pe["x"], np.degrees(pe["wz"])),
+                "x [m]",
+                "yaw rate [deg/s]",
+            ),
+        ]
+    elif name in ("accel", "elasticity", "brake", "coast"):
+        panels = [
+            (col(L.Y_VX, KMH), None, "time [s]", "speed [km/h]"),
+            (col(L.Y_AX), None, "time [s]", "longitudinal acceleration [m/s^2]"),
+        ]
+    elif name == "split-mu-brake":
+        panels = [
+            (lambda r: (r.ys[:, L.Y_X], r.ys[:, L.Y_Y]), None, "x [m]", "y [m]"),
+            (col(L.Y_YAW, deg(1.0)), None, "time [s]", "yaw angle [deg]"),
+            (col(L.Y_VX, KMH), None, "time [s]", "speed [km/h]"),
+        ]
+    if not panels:
+        return None
+    ncol = 2
+    nrow = (len(panels) + 1) // 2
+    fig, axs = plt.subplots(nrow, ncol, figsize=(12, 3.6 * nrow), squeeze=False)
+    for ax, (fm, fp, xl, yl) in zip(axs.ravel(), panels, strict=False):
+        _axes_plot(ax, _series(entries, fm, fp), xl, yl)
+    for ax in axs.ravel()[len(panels) :]:
+        ax.axis("off")
+    if name == "lane-change":
+        _cones(axs.ravel()[0], entries)
+    fig.tight_layout()
+    out = _png(fig)
+    plt.close(fig)
+    return out
+
+
+def _cones(ax, entries):
+    from service.validation import iso3888_track
+
+    for e in (e for _c, e in entries):
+        r = e.get("result")
+        if r is None:
+            continue
+        width = float(r.metrics.get("vehicle_width_m", 1.8))
+        tr = iso3888_track(width, r.metrics.get("direction", "left"))
+        for xa, xb, yr, yl in tr["lanes"]:
+            xs = np.arange(xa, xb + 0.01, 2.5)
+            ax.plot(xs, np.full_like(xs, yr), "k^", ms=3)
+            ax.plot(xs, np.full_like(xs, yl), "k^", ms=3)
+        break
+
+
+# ----------------------------------------------------------------------------------------------- html
+
+_CSS = """
+body { font-family: system-ui, sans-serif; margin: 2em; color: #222; max-width: 1300px; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 13px; }
+th, td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; }
+th:first-child, td:first-child { text-align: left; }
+thead th { background: #eef; }
+.err { color: #a00; }
+img { max-width: 100%; }
+h2 { border-bottom: 2px solid #99c; padding-bottom: 3px; margin-top: 2em; }
+.meta { color: #555; font-size: 13px; }
+"""
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "-"
+        return f"{v:.4g}"
+    return html.escape(str(v))
+
+
+def _table(rows: list[str], configs: list[str], cell) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in configs)
+    body = []
+    for r in rows:
+        cells = "".join(f"<td>{cell(r, c)}</td>" for c in configs)
+        body.append(f"<tr><td>{html.escape(r)}</td>{cells}</tr>")
+    return f"<table><thead><tr><th>metric</th>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+def render_html(data: dict, title: str = "vdm validation report") -> str:
+    configs = data["configs"]
+    runs = data["runs"]
+    parts = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
+        f"<style>{_CSS}</style></head><body><h1>{html.escape(title)}</h1>",
+        f"<p class='meta'>{_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}; configurations: "
+        f"{', '.join(html.escape(c) for c in configs)}; suite of {len(data['suite'])} manoeuvres. "
+        "Dashed: the commonroad-vehicle-models multi-body model (PAC2002 tyres) driven with the same "
+        "steering and speed, where the profile is one of its vehicles.</p>",
+    ]
+    # summary
+    rows = [lbl for key, _m, lbl in SUMMARY if any(key in runs[c] for c in configs)]
+    lookup = {lbl: (key, metric) for key, metric, lbl in SUMMARY}
+
+    def sum_cell(lbl, c):
+        key, metric = lookup[lbl]
+        e = runs[c].get(key, {})
+        return _fmt(e.get("metrics", {}).get(metric, math.nan)) if "metrics" in e else "-"
+
+    parts.append("<h2>Summary</h2>" + _table(rows, configs, sum_cell))
+    for key, name, opts, mtitle in data["suite"]:
+        entries = [(c, runs[c][key]) for c in configs if key in runs[c]]
+        parts.append(f"<h2 id='{html.escape(key)}'>{html.escape(mtitle)}</h2>")
+        parts.append(f"<p class='meta'>vdm simulate {html.escape(name)} {html.escape(json.dumps(opts))}</p>")
+        for c, e in entries:
+            if "error" in e:
+                parts.append(f"<p class='err'>{html.escape(c)}: failed: {html.escape(e['error'])}</p>")
+        try:
+            img = figure(name, entries)
+        except Exception as e:  # noqa: BLE001 - a figure that cannot be drawn is reported, not fatal
+            img = None
+            parts.append(f"<p class='err'>figure failed: {html.escape(str(e))}</p>")
+        if img:
+            parts.append(f"<img alt='{html.escape(key)}' src='data:image/png;base64,{img}'>")
+        names = []
+        for _c, e in entries:
+            for k in e.get("metrics", {}):
+                if k not in names:
+                    names.append(k)
+
+        def cell(metric, c, key=key):
+            e = runs[c].get(key, {})
+            return _fmt(e.get("metrics", {}).get(metric, "")) if "metrics" in e else "-"
+
+        parts.append(_table(names, configs, cell))
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_report(data: dict, out_dir) -> list[Path]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    page = out / "index.html"
+    page.write_text(render_html(data), encoding="utf-8")
+    metrics = {
+        c: {
+            k: (e.get("metrics") if "metrics" in e else {"error": e.get("error")})
+            for k, e in data["runs"][c].items()
+        }
+        for c in data["configs"]
+    }
+    mpath = out / "metrics.json"
+    mpath.write_text(json.dumps(metrics, indent=2, allow_nan=True, default=str) + "\n")
+    return [page, mpath]
+
+
+def add_report_arguments(ap) -> None:
+    ap.description = "Run the validation suite for profiles and tyre models and write an HTML report."
+    ap.add_argument(
+        "--profile",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="profile name or file (repeatable; default saab-9-3)",
+    )
+    ap.add_argument(
+        "--tire",
+        action="append",
+        default=[],
+        metavar="MODEL",
+        help="tyre model for every profile: brush, magic-formula, similarity, a .tir file or a "
+        "profile (repeatable; default each profile's own)",
+    )
+    ap.add_argument("--out", required=True, metavar="DIR", help="write index.html and metrics.json here")
+    ap.add_argument("--suite", choices=list(SUITES), default="full", help="full (default) or quick")
+    ap.add_argument("--dt", type=float, default=1e-3, help="output step [s] (0.001)")
+    ap.add_argument(
+        "--peer",
+        choices=["auto", "off"],
+        default="auto",
+        help="auto: the commonroad multi-body model beside its own vehicles' profiles",
+    )
+
+
+def main_report(args) -> int:
+    from schemas.profile import ProfileError
+
+    try:
+        data = run_suite(args.profile, args.tire, args.suite, args.dt, args.peer)
+    except (ProfileError, ValueError, OSError) as e:
+        print(f"vdm report: {e}", file=sys.stderr)
+        return 2
+    try:
+        paths = write_report(data, args.out)
+    except OSError as e:
+        print(f"vdm report: cannot write {args.out}: {e}", file=sys.stderr)
+        return 1
+    failed = [(c, k) for c in data["configs"] for k, e in data["runs"][c].items() if "error" in e]
+    print(f"wrote {', '.join(str(p) for p in paths)}", file=sys.stderr)
+    for c, k in failed:
+        print(f"vdm report: {c} {k}: {data['runs'][c][k]['error']}", file=sys.stderr)
+    return 1 if failed else 0
