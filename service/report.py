@@ -240,23 +240,27 @@ def figure(name: str, entries) -> str | None:
     panels = []
     if name == "circle-radius":
         g = 9.81
+
+        def vs_ay(fn):  # after the entry into the circle (10 s), against |a_y|
+            def f(r):
+                k = r.t > 10.0
+                return np.abs(r.ys[k, L.Y_AY]) / g, fn(r.ys[k])
+
+            return f
+
+        def slip(y):  # body slip angle, positive towards the inside of the turn
+            sgn = 1.0 if np.mean(y[:, L.Y_AY]) >= 0 else -1.0
+            return np.degrees(np.arctan2(sgn * y[:, L.Y_VY], np.maximum(y[:, L.Y_VX], 0.1)))
+
         panels = [
             (
-                lambda r: (r.ys[:, L.Y_AY] / g, np.degrees(r.ys[:, L.Y_STEER_SW])),
+                vs_ay(lambda y: np.degrees(np.abs(y[:, L.Y_STEER_SW]))),
                 None,
-                "a_y [g]",
+                "|a_y| [g]",
                 "steering-wheel angle [deg]",
             ),
-            (lambda r: (r.ys[:, L.Y_AY] / g, np.degrees(r.ys[:, L.Y_ROLL])), None, "a_y [g]", "roll [deg]"),
-            (
-                lambda r: (
-                    r.ys[:, L.Y_AY] / g,
-                    np.degrees(np.arctan2(r.ys[:, L.Y_VY], np.maximum(r.ys[:, L.Y_VX], 0.1))),
-                ),
-                None,
-                "a_y [g]",
-                "body slip angle [deg]",
-            ),
+            (vs_ay(lambda y: np.degrees(np.abs(y[:, L.Y_ROLL]))), None, "|a_y| [g]", "roll [deg]"),
+            (vs_ay(slip), None, "|a_y| [g]", "body slip angle (to the inside) [deg]"),
             (col(L.Y_VX, KMH), None, "time [s]", "speed [km/h]"),
         ]
     elif name in ("step-steer", "sine-dwell"):
