@@ -214,9 +214,11 @@ def circle_radius(
     """ISO 4138 steady-state circular driving, constant-radius method: the path follower on a circle
     of ``radius`` m, the speed raised by the PID from ``v_start`` at ``accel`` m/s^2 (quasi-steady)
     until the car leaves the circle by more than ``max_offset`` m, a_y falls from its maximum, or
-    ``v_end``. Gradients against a_y as in ``manoeuvres.circle_analysis``; for a constant radius the
-    understeer gradient is d(delta_sw / SR)/d(a_y) directly (the Ackermann angle L/R is constant),
-    reported both ways. ``limit_ay_g``: the largest a_y held on the circle."""
+    ``v_end``. Gradients against a_y as in ``manoeuvres.circle_analysis``: the understeer gradient
+    is d(delta_sw / SR - L / R)/d(a_y) with the radius the car actually drove, R = v_x / r (ISO 4138
+    corrects for the path radius; the driver holds it only to about 1 m), and the raw slope
+    d(delta_sw / SR)/d(a_y) is ``road_wheel_angle_gradient_deg_per_g``. ``limit_ay_g``: the largest
+    a_y held on the circle."""
     if direction not in ("left", "right"):
         raise ValueError(f"direction must be left or right, not {direction!r}")
     s = 1.0 if direction == "left" else -1.0
@@ -263,10 +265,10 @@ def circle_radius(
     metrics = {
         "radius_m": float(radius),
         "direction": direction,
-        "understeer_gradient_deg_per_g": float(k_rw),
+        "understeer_gradient_deg_per_g": m["understeer"][0],
+        "road_wheel_angle_gradient_deg_per_g": float(k_rw),
         "ackermann_deg": float(math.degrees(wb / radius)),
         "steer_at_zero_deg": float(b_rw * sr),
-        "understeer_gradient_yaw_deg_per_g": m["understeer"][0],
         "steer_gradient_deg_per_g": m["steer"][0],
         "roll_gradient_deg_per_g": m["roll"][0],
         "sideslip_gradient_deg_per_g": m["beta"][0],

@@ -160,8 +160,8 @@ def test_constant_radius_understeer_gradient_closed_form(saab, radius_runs):
     g = saab.chassis.gravity
     roll_grad = math.radians(m["roll_gradient_deg_per_g"]) / g
     want = math.degrees(_understeer_closed_form(saab, roll_grad) * g)
-    assert m["understeer_gradient_yaw_deg_per_g"] == pytest.approx(want, rel=0.1)
-    assert m["understeer_gradient_deg_per_g"] > 0.0
+    assert m["understeer_gradient_deg_per_g"] == pytest.approx(want, rel=0.1)
+    assert m["road_wheel_angle_gradient_deg_per_g"] > 0.0
     # the zero-a_y steering-wheel angle is the Ackermann angle L / R times the steering ratio
     assert m["steer_at_zero_deg"] == pytest.approx(
         m["ackermann_deg"] * saab.steering.steering_ratio, rel=0.05
