@@ -299,8 +299,9 @@ class PathFollower:
 class ClosedLoop:
     """Run a Simulation with a steering source and a speed controller in control intervals.
 
-    ``steer(t, y, h) -> steer_sw [rad]`` (None: keep the input array's), ``speed(t) -> v_ref [m/s]``
-    (None: keep the pedals of the input array), ``gear(t) -> gear`` (None: automatic).
+    ``steer(t, y, h) -> steer_sw [rad]`` for the interval of h [s] from t (None: keep the input
+    array's), ``speed(t) -> v_ref [m/s]`` (None: keep the pedals of the input array), ``gear(t) ->
+    gear`` (None: automatic with a speed, else the input array's).
     """
 
     def __init__(self, sim, control_dt: float = 0.005, speed_pid: SpeedPID | None = None):
@@ -324,20 +325,23 @@ class ClosedLoop:
         while k < n:
             e = min(n, k + self.m)
             t = t0 + k * dt
+            hk = (e - k) * dt  # the control interval (the last one may be shorter)
             if speed is not None:
                 g = gear(t) if gear is not None else None
                 v_ref = float(speed(t))
-                a_ref = (float(speed(t + self.h)) - v_ref) / self.h
-                thr, brk, clu, gg = self.pid.update(v_ref, float(sim.x[L.S_VX]), self.h, g, a_ref)
+                a_ref = (float(speed(t + hk)) - v_ref) / hk
+                thr, brk, clu, gg = self.pid.update(v_ref, float(sim.x[L.S_VX]), hk, g, a_ref)
                 us[k:e, L.U_THROTTLE] = thr
                 us[k:e, L.U_BRAKE_KPA] = brk
                 us[k:e, L.U_CLUTCH] = clu
                 us[k:e, L.U_GEAR] = gg
+            elif gear is not None:
+                us[k:e, L.U_GEAR] = gear(t)
             if steer is not None:
-                sw = float(steer(t, y, self.h))
+                sw = float(steer(t, y, hk))
                 frac = (np.arange(e - k) + 0.5) / (e - k)  # each step's command at its midpoint
                 us[k:e, L.U_STEER_SW] = sw_prev + (sw - sw_prev) * frac
-                us[k:e, L.U_STEER_SW_RATE] = (sw - sw_prev) / self.h
+                us[k:e, L.U_STEER_SW_RATE] = (sw - sw_prev) / hk
                 sw_prev = sw
             ys[k:e] = sim.run(us[k:e])
             y = ys[e - 1]
