@@ -26,6 +26,7 @@ import numpy as np
 from dynamics import layout as L
 from dynamics.integrator import step as model_step
 from schemas import wire
+from service.outpack import pack_outputs
 from service.simulation import Simulation
 
 G = 9.81
@@ -270,6 +271,9 @@ class Node:
             rec = np.zeros(1, dtype=dtype)
             rec["schema_version"] = wire.SCHEMA_VERSION
             self.recs[k] = rec
+        # the records' bytes, written by one compiled kernel per tick (service/outpack.py)
+        self.bufs = {k: r.view(np.uint8) for k, r in self.recs.items()}
+        self.hdr_ints = np.zeros(3, dtype=np.uint64)  # seq, driver_seq, profile hash
         self.seq = 0
         self.status_pub = session.declare_publisher(
             wire.rig_key(rig, "status"),
@@ -574,78 +578,19 @@ class Node:
 
     def _publish(self, wall: float) -> None:
         y = self.sim.y if self.fault is None else self.y_hold
-        x = self.sim.x
         k = 1.0
         if self.fault is not None:  # accelerations and velocities ramp to zero over 0.5 s
             k = max(0.0, 1.0 - (time.perf_counter() - self.fault_t0) / 0.5)
         self.seq += 1
-        flags = self._flags()
-        hdr = (self.seq, self.sim.time, wall, self.driver_seq, self._profile_hash_int, flags)
-        vel = (y[L.Y_VX] * k, y[L.Y_VY] * k, y[L.Y_VZ] * k)
-        acc = (y[L.Y_AX] * k, y[L.Y_AY] * k, y[L.Y_AZ] * k)
-        om = (y[L.Y_WX] * k, y[L.Y_WY] * k, y[L.Y_WZ] * k)
-        al = (y[L.Y_ALPHA_X] * k, y[L.Y_ALPHA_Y] * k, y[L.Y_ALPHA_Z] * k)
-        # specific force: the held value with its acceleration part ramped out (gravity stays)
-        fs = (
-            y[L.Y_FSX] - (1 - k) * y[L.Y_AX],
-            y[L.Y_FSY] - (1 - k) * y[L.Y_AY],
-            y[L.Y_FSZ] - (1 - k) * y[L.Y_AZ],
-        )
-        hx, hy, hz = self.head
-        # specific force at the head point: f + alpha x r + omega x (omega x r)
-        ax_ = al[1] * hz - al[2] * hy
-        ay_ = al[2] * hx - al[0] * hz
-        az_ = al[0] * hy - al[1] * hx
-        wxr = (om[1] * hz - om[2] * hy, om[2] * hx - om[0] * hz, om[0] * hy - om[1] * hx)
-        cx = om[1] * wxr[2] - om[2] * wxr[1]
-        cy = om[2] * wxr[0] - om[0] * wxr[2]
-        cz = om[0] * wxr[1] - om[1] * wxr[0]
-        fh = (fs[0] + ax_ + cx, fs[1] + ay_ + cy, fs[2] + az_ + cz)
-
-        r = self.recs["motion"]
-        self._header(r, hdr)
-        r["velocity"] = vel
-        r["acceleration"] = acc
-        r["angular_velocity"] = om
-        r["angular_acceleration"] = al
-        r["specific_force_cog"] = fs
-        r["specific_force_head"] = fh
-        r["roll"] = y[L.Y_ROLL]
-        r["pitch"] = y[L.Y_PITCH]
-        r = self.recs["pose"]
-        self._header(r, hdr)
-        r["position"] = (y[L.Y_X], y[L.Y_Y], y[L.Y_Z])
-        r["orientation"] = (y[L.Y_BANK_D] + y[L.Y_ROLL], y[L.Y_PITCH] - y[L.Y_SLOPE_D], y[L.Y_YAW])
-        r["wheel_spin"] = x[L.S_SPIN1 : L.S_SPIN4 + 1]
-        r["wheel_steer"] = y[L.Y_DELTA1 : L.Y_DELTA4 + 1]
-        r["speed"] = y[L.Y_SPEED] * k
-        r = self.recs["steering"]
-        self._header(r, hdr)
-        r["torque"] = y[L.Y_STW_TORQUE] * k
-        r["steer_sw"] = y[L.Y_STEER_SW]
-        r["steer_sw_rate"] = self.sim.u[L.U_STEER_SW_RATE]
-        r = self.recs["powertrain"]
-        self._header(r, hdr)
-        r["engine_rpm"] = y[L.Y_ENGINE_RPM]
-        r["engine_torque"] = y[L.Y_ENGINE_TORQUE]
-        r["gear"] = int(y[L.Y_GEAR])
-        r["throttle"] = y[L.Y_THROTTLE]
-        r["brake_kpa"] = y[L.Y_BRAKE_KPA]
-        r["clutch"] = y[L.Y_CLUTCH]
-        r["wheel_speed"] = y[L.Y_OMEGA1 : L.Y_OMEGA4 + 1]
-        r["slip_ratio"] = y[L.Y_SLIP_X1 : L.Y_SLIP_X4 + 1]
-        r["slip_angle"] = np.arctan(y[L.Y_SLIP_Y1 : L.Y_SLIP_Y4 + 1])
-        r["tyre_load"] = y[L.Y_FZ1 : L.Y_FZ4 + 1]
-        r = self.recs["state"]
-        self._header(r, hdr)
-        r["x"] = x
-        r["y"] = y
+        ints = self.hdr_ints
+        ints[0] = self.seq
+        ints[1] = self.driver_seq
+        ints[2] = self._profile_hash_int
+        b = self.bufs
+        pack_outputs(y, self.sim.x, self.sim.u, self.head, k, ints, self.sim.time, wall, self._flags(),
+                     b["motion"], b["pose"], b["steering"], b["powertrain"], b["state"])  # fmt: skip
         for key, pub in self.pubs.items():
-            pub.put(self.recs[key].tobytes())
-
-    @staticmethod
-    def _header(r, hdr) -> None:
-        r["seq"], r["sim_time"], r["wall_time"], r["driver_seq"], r["profile_hash"], r["flags"] = hdr
+            pub.put(b[key].tobytes())
 
     def status(self) -> dict:
         now = time.perf_counter()
@@ -777,6 +722,9 @@ def warm_up() -> None:
     for dt in (1e-3, 5e-3, 5e-4):
         s2 = Simulation(sim.profile, dt=dt)
         s2.step(1)
+    # the output packing kernel
+    recs = [np.zeros(1, dtype=d).view(np.uint8) for _, d in wire.OUTPUTS.values()]
+    pack_outputs(sim.y, sim.x, sim.u, np.zeros(3), 1.0, np.zeros(3, np.uint64), 0.0, 0.0, 0, *recs)
     # every tyre model and the bumpless re-mapping kernel, so a ctl/tire switch never compiles
     for model in ("magic-formula", "similarity", "brush"):
         sim.set_tire(model)

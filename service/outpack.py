@@ -1,0 +1,145 @@
+"""The node's output records packed by one compiled kernel (the wire layouts of ``schemas/wire.py``).
+
+``pack_outputs`` writes the five ``out/*`` records of one tick straight into their preallocated byte
+buffers: the common header, then each record's fields at the offsets of its numpy dtype (read from
+the dtypes here, so the layouts stay defined in one place). It replaces some sixty numpy field
+assignments per tick (about 80 us of Python) with one call of a few microseconds. The values are
+those of the field-by-field numpy packing it replaced (the reference in
+``tests/service/test_outpack.py``): the fault ramp k scales the velocities and accelerations, the
+specific force keeps gravity, and the head point's specific force is f + alpha x r + omega x
+(omega x r).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from dynamics import layout as L
+from schemas import wire
+
+
+def _off(dtype, name: str) -> int:
+    return int(dtype.fields[name][1])
+
+
+H_VERSION = _off(wire.MOTION, "schema_version")
+H_FLAGS = _off(wire.MOTION, "flags")
+H_SEQ = _off(wire.MOTION, "seq")
+H_TIME = _off(wire.MOTION, "sim_time")
+H_WALL = _off(wire.MOTION, "wall_time")
+H_DSEQ = _off(wire.MOTION, "driver_seq")
+H_HASH = _off(wire.MOTION, "profile_hash")
+for _d in (wire.POSE, wire.STEERING, wire.POWERTRAIN, wire.STATE):  # one header layout for all
+    assert all(_off(_d, n) == _off(wire.MOTION, n) for n in ("flags", "seq", "sim_time", "profile_hash"))
+
+M_VEL = _off(wire.MOTION, "velocity")
+M_ACC = _off(wire.MOTION, "acceleration")
+M_OM = _off(wire.MOTION, "angular_velocity")
+M_AL = _off(wire.MOTION, "angular_acceleration")
+M_FS = _off(wire.MOTION, "specific_force_cog")
+M_FH = _off(wire.MOTION, "specific_force_head")
+M_ROLL = _off(wire.MOTION, "roll")
+M_PITCH = _off(wire.MOTION, "pitch")
+P_POS = _off(wire.POSE, "position")
+P_ORI = _off(wire.POSE, "orientation")
+P_SPIN = _off(wire.POSE, "wheel_spin")
+P_STEER = _off(wire.POSE, "wheel_steer")
+P_SPEED = _off(wire.POSE, "speed")
+S_TORQUE = _off(wire.STEERING, "torque")
+S_SW = _off(wire.STEERING, "steer_sw")
+S_RATE = _off(wire.STEERING, "steer_sw_rate")
+W_RPM = _off(wire.POWERTRAIN, "engine_rpm")
+W_TORQUE = _off(wire.POWERTRAIN, "engine_torque")
+W_GEAR = _off(wire.POWERTRAIN, "gear")
+W_THR = _off(wire.POWERTRAIN, "throttle")
+W_BRK = _off(wire.POWERTRAIN, "brake_kpa")
+W_CLU = _off(wire.POWERTRAIN, "clutch")
+W_WS = _off(wire.POWERTRAIN, "wheel_speed")
+W_SX = _off(wire.POWERTRAIN, "slip_ratio")
+W_SA = _off(wire.POWERTRAIN, "slip_angle")
+W_FZ = _off(wire.POWERTRAIN, "tyre_load")
+T_X = _off(wire.STATE, "x")
+T_Y = _off(wire.STATE, "y")
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _f8(buf, off, v):
+    buf[off : off + 8].view(np.float64)[0] = v
+
+
+@njit(cache=True, nogil=True)
+def _header(buf, ints, sim_time, wall, flags):
+    buf[H_VERSION : H_VERSION + 2].view(np.uint16)[0] = wire.SCHEMA_VERSION
+    buf[H_FLAGS : H_FLAGS + 2].view(np.uint16)[0] = flags
+    buf[H_SEQ : H_SEQ + 8].view(np.uint64)[0] = ints[0]
+    _f8(buf, H_TIME, sim_time)
+    _f8(buf, H_WALL, wall)
+    buf[H_DSEQ : H_DSEQ + 8].view(np.uint64)[0] = ints[1]
+    buf[H_HASH : H_HASH + 8].view(np.uint64)[0] = ints[2]
+
+
+@njit(cache=True, nogil=True)
+def pack_outputs(y, x, u, head, k, ints, sim_time, wall, flags, motion, pose, steering, powertrain, state):
+    """Pack one tick's five records into their byte buffers (uint8 views of the records).
+
+    y, x, u: the model's outputs, state and inputs; head: the head point [m]; k: the fault ramp
+    (1 normally); ints: uint64 [seq, driver_seq, profile_hash]; flags: FLAG_* bits.
+    """
+    for buf in (motion, pose, steering, powertrain, state):
+        _header(buf, ints, sim_time, wall, flags)
+    vx, vy, vz = y[L.Y_VX] * k, y[L.Y_VY] * k, y[L.Y_VZ] * k
+    ax, ay, az = y[L.Y_AX] * k, y[L.Y_AY] * k, y[L.Y_AZ] * k
+    o0, o1, o2 = y[L.Y_WX] * k, y[L.Y_WY] * k, y[L.Y_WZ] * k
+    a0, a1, a2 = y[L.Y_ALPHA_X] * k, y[L.Y_ALPHA_Y] * k, y[L.Y_ALPHA_Z] * k
+    f0 = y[L.Y_FSX] - (1 - k) * y[L.Y_AX]
+    f1 = y[L.Y_FSY] - (1 - k) * y[L.Y_AY]
+    f2 = y[L.Y_FSZ] - (1 - k) * y[L.Y_AZ]
+    hx, hy, hz = head[0], head[1], head[2]
+    ax_ = a1 * hz - a2 * hy
+    ay_ = a2 * hx - a0 * hz
+    az_ = a0 * hy - a1 * hx
+    w0, w1, w2 = o1 * hz - o2 * hy, o2 * hx - o0 * hz, o0 * hy - o1 * hx
+    cx = o1 * w2 - o2 * w1
+    cy = o2 * w0 - o0 * w2
+    cz = o0 * w1 - o1 * w0
+    vals = (vx, vy, vz, ax, ay, az, o0, o1, o2, a0, a1, a2, f0, f1, f2,
+            f0 + ax_ + cx, f1 + ay_ + cy, f2 + az_ + cz)  # fmt: skip
+    offs = (M_VEL, M_VEL + 8, M_VEL + 16, M_ACC, M_ACC + 8, M_ACC + 16, M_OM, M_OM + 8, M_OM + 16,
+            M_AL, M_AL + 8, M_AL + 16, M_FS, M_FS + 8, M_FS + 16, M_FH, M_FH + 8, M_FH + 16)  # fmt: skip
+    for i in range(18):
+        _f8(motion, offs[i], vals[i])
+    _f8(motion, M_ROLL, y[L.Y_ROLL])
+    _f8(motion, M_PITCH, y[L.Y_PITCH])
+
+    _f8(pose, P_POS, y[L.Y_X])
+    _f8(pose, P_POS + 8, y[L.Y_Y])
+    _f8(pose, P_POS + 16, y[L.Y_Z])
+    _f8(pose, P_ORI, y[L.Y_BANK_D] + y[L.Y_ROLL])
+    _f8(pose, P_ORI + 8, y[L.Y_PITCH] - y[L.Y_SLOPE_D])
+    _f8(pose, P_ORI + 16, y[L.Y_YAW])
+    for i in range(4):
+        _f8(pose, P_SPIN + 8 * i, x[L.S_SPIN1 + i])
+        _f8(pose, P_STEER + 8 * i, y[L.Y_DELTA1 + i])
+    _f8(pose, P_SPEED, y[L.Y_SPEED] * k)
+
+    _f8(steering, S_TORQUE, y[L.Y_STW_TORQUE] * k)
+    _f8(steering, S_SW, y[L.Y_STEER_SW])
+    _f8(steering, S_RATE, u[L.U_STEER_SW_RATE])
+
+    _f8(powertrain, W_RPM, y[L.Y_ENGINE_RPM])
+    _f8(powertrain, W_TORQUE, y[L.Y_ENGINE_TORQUE])
+    powertrain[W_GEAR : W_GEAR + 4].view(np.int32)[0] = np.int32(int(y[L.Y_GEAR]))
+    _f8(powertrain, W_THR, y[L.Y_THROTTLE])
+    _f8(powertrain, W_BRK, y[L.Y_BRAKE_KPA])
+    _f8(powertrain, W_CLU, y[L.Y_CLUTCH])
+    for i in range(4):
+        _f8(powertrain, W_WS + 8 * i, y[L.Y_OMEGA1 + i])
+        _f8(powertrain, W_SX + 8 * i, y[L.Y_SLIP_X1 + i])
+        _f8(powertrain, W_SA + 8 * i, math.atan(y[L.Y_SLIP_Y1 + i]))
+        _f8(powertrain, W_FZ + 8 * i, y[L.Y_FZ1 + i])
+
+    state[T_X : T_X + 8 * L.N_S].view(np.float64)[:] = x
+    state[T_Y : T_Y + 8 * L.N_Y].view(np.float64)[:] = y
