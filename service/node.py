@@ -672,6 +672,7 @@ class Node:
         deadline = time.perf_counter()
         perf = time.perf_counter
         sleep = time.sleep
+        status_due = False
         while not self.stop_requested:
             now = perf()
             lateness = now - deadline
@@ -681,7 +682,7 @@ class Node:
             self.tick(now, time.time())
             self.ticks += 1
             if self.ticks % status_every == 0:
-                self._publish_status()
+                status_due = True
             if end is not None and now >= end:
                 break
             deadline += period
@@ -691,10 +692,16 @@ class Node:
                 if t > deadline + period:
                     deadline = t  # never burst to catch up
                 continue
-            rest = deadline - t - spin
-            if self.ticks % gc_every == 0 and rest > 0.5 * period:
+            # the housekeeping goes into a period's spare time: the status (a few Hz, some 0.3 ms of
+            # Python) waits for a tick that left more than 60 % of its period, as does the collection
+            if status_due and deadline - t > 0.6 * period:
+                self._publish_status()
+                status_due = False
+                t = perf()
+            elif self.ticks % gc_every == 0 and deadline - t > 0.6 * period:
                 gc.collect(1)
-                rest = deadline - perf() - spin
+                t = perf()
+            rest = deadline - t - spin
             if rest > 0:
                 sleep(rest)
             while perf() < deadline:
