@@ -230,8 +230,9 @@ class Path:
 class PathFollower:
     """Path-following steering with preview (module docstring).
 
-    ``mode="lookahead"`` (default): feed-forward of the path curvature ``preview_ff`` s ahead (the
-    kinematic angle atan(L k) plus the understeer term K_us v^2 k) and feedback on the lateral error
+    ``mode="lookahead"`` (default): feed-forward of the path curvature ``preview_ff`` s ahead,
+    averaged over ``ff_window`` s of travel (the kinematic angle atan(L k) plus the understeer term
+    K_us v^2 k) and feedback on the lateral error
     projected ahead, delta_fb = -k_p (e + x_la dpsi) with e the COG's offset from the path (left
     positive), dpsi the heading error and x_la = max(l_min, ``preview_s`` v) the look-ahead distance
     (Kapania and Gerdes, Vehicle System Dynamics 53(12), 2015: well damped at every speed).
@@ -252,6 +253,7 @@ class PathFollower:
         mode: str = "lookahead",
         kp: float = 0.12,
         preview_ff: float = 0.15,
+        ff_window: float = 0.2,
     ):
         if mode not in ("lookahead", "pure-pursuit"):
             raise ValueError(f"mode must be lookahead or pure-pursuit, not {mode!r}")
@@ -267,6 +269,7 @@ class PathFollower:
         self.mode = mode
         self.kp = kp  # [rad/m] lookahead feedback gain
         self.preview_ff = preview_ff  # [s] curvature feed-forward taken this far ahead
+        self.ff_window = ff_window  # [s] ... averaged over this much travel
         self.index = 0
         self.sw = 0.0  # the hands start at the straight-ahead position (rate-limited from there)
         self.offset = 0.0  # lateral offset of the COG from the path [m] (left positive)
@@ -276,7 +279,12 @@ class PathFollower:
         self.index, s_c, self.offset = self.path.nearest(x, y, max(0, self.index - 2), 400)
         ld = max(self.min_lookahead, self.preview_s * abs(vx))
         if self.mode == "lookahead":
-            k = self.path.curvature(s_c + self.preview_ff * abs(vx))
+            # the path's curvature ahead, averaged over ``ff_window`` s of travel (a driver smooths
+            # a curvature step of the path into a steering ramp)
+            # (the mean curvature over [a, b] is the heading change over it)
+            s_ff = s_c + self.preview_ff * abs(vx)
+            half = max(0.5 * self.ff_window * abs(vx), 0.05)
+            k = (self.path.heading(s_ff + half) - self.path.heading(s_ff - half)) / (2.0 * half)
             dpsi = (yaw - self.path.heading(s_c) + math.pi) % (2.0 * math.pi) - math.pi
             delta = math.atan(self.wheelbase * k) + self.understeer_gain * vx * vx * k
             delta -= self.kp * (self.offset + ld * dpsi)

@@ -897,8 +897,22 @@ def make_plots(out: Path, name: str, res: Result, meta: dict) -> list[Path]:
         fig.suptitle(title)
         fig.tight_layout()
         paths.append(_save(fig, out / f"{name}.png"))
+    elif name in REPORT_FIGURES:  # the validation report's figure of this manoeuvre (service/report.py)
+        import base64
+
+        from service.report import figure
+
+        png = figure(REPORT_FIGURES[name], [(meta.get("profile", name), {"result": res})])
+        if png:
+            path = out / f"{name}.png"
+            path.write_bytes(base64.b64decode(png))
+            paths.append(path)
     plt.close("all")
     return paths
+
+
+REPORT_FIGURES = {"circle-radius": "circle-radius", "lane-change": "lane-change", "elasticity": "elasticity",
+                  "split-mu-brake": "split-mu-brake", "sine-dwell": "sine-dwell"}  # fmt: skip
 
 
 def _save(fig, path: Path) -> Path:
@@ -1141,6 +1155,8 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--switch-tire-at", action="append", metavar="T:MODEL",
                         help="switch the tyres at T seconds during the run (repeatable)")
     parser.add_argument("--radius", type=float, help="circle-radius: circle radius [m] (40)")
+    parser.add_argument("--preview", type=float,
+                        help="lane-change, circle-radius: the driver's look-ahead time [s] (0.8)")
     parser.add_argument("--search", action="store_true",
                         help="lane-change: also find the highest speed passed")
     parser.add_argument("--low-side", choices=["left", "right"],
@@ -1181,6 +1197,7 @@ def _options(args) -> tuple[dict, list[str]]:
         "duration": args.duration,
         "shift_rpm": args.shift_rpm,
         "radius": getattr(args, "radius", None),
+        "preview": getattr(args, "preview", None),
         "search": True if getattr(args, "search", False) else None,
         "low_side": getattr(args, "low_side", None),
         "steering": getattr(args, "steering", None),

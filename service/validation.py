@@ -487,8 +487,8 @@ MANOEUVRES = {
 M.MANOEUVRES.update(MANOEUVRES)
 M.ALLOWED_OPTIONS.update(
     {
-        "circle-radius": {"radius", "direction"},
-        "lane-change": {"speed", "direction", "gear", "search"},
+        "circle-radius": {"radius", "direction", "preview"},
+        "lane-change": {"speed", "direction", "gear", "search", "preview"},
         "elasticity": {"gear"},
         "split-mu-brake": {"speed", "pressure", "low_side", "steering"},
         "sine-dwell": {"speed", "angle", "direction", "scale"},
