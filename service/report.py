@@ -21,6 +21,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -149,7 +150,7 @@ def run_suite(
 ) -> dict:
     """Run the suite; returns {"configs": [...], "runs": {config label: {key: {"result", "metrics",
     "peer"}}}, "suite": [...]}. A run that fails is recorded with its error, the others go on."""
-    if suite not in SUITES:
+    if isinstance(suite, str) and suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; one of {', '.join(SUITES)}")
     if peer not in ("auto", "off"):
         raise ValueError(f"peer must be auto or off, not {peer!r}")
@@ -157,7 +158,7 @@ def run_suite(
     loaded = {}
     for p, t in confs:  # validate every configuration before running anything
         loaded[(p, t)] = _load(p, t)
-    items = SUITES[suite]
+    items = SUITES[suite] if isinstance(suite, str) else list(suite)  # a name or (key, name, opts, title)s
     prog = progress if progress is not None else Progress(len(confs) * len(items))
     runs: dict = {}
     for (p, t), prof in loaded.items():
@@ -171,12 +172,17 @@ def run_suite(
                 res = M.run_manoeuvre(name, prof, dt, **opts)
                 entry["result"] = res
                 entry["metrics"] = res.metrics
-                if vid is not None and name in PEER_MANOEUVRES:
-                    from service.peer import run_peer
-
-                    entry["peer"] = run_peer(res, vehicle_id=vid, dt=2e-3, profile=prof)
             except Exception as e:  # noqa: BLE001 - a failing run is reported, the suite goes on
                 entry["error"] = f"{e.__class__.__name__}: {e}"
+            if "result" in entry and vid is not None and name in PEER_MANOEUVRES:
+                from service.peer import run_peer
+
+                try:  # a diverging peer raises; its numpy warnings on the way there are noise
+                    with np.errstate(all="ignore"), warnings.catch_warnings():
+                        warnings.simplefilter("ignore", RuntimeWarning)
+                        entry["peer"] = run_peer(entry["result"], vehicle_id=vid, dt=2e-3, profile=prof)
+                except Exception as e:  # noqa: BLE001 - the peer's failure is noted beside our run
+                    entry["peer_error"] = f"{e.__class__.__name__}: {e}"
             runs[label][key] = entry
             prog.step(f"{label}  {key}")
     prog.close()
@@ -438,6 +444,9 @@ def render_html(data: dict, title: str = "vdm validation report") -> str:
         for c, e in entries:
             if "error" in e:
                 parts.append(f"<p class='err'>{html.escape(c)}: failed: {html.escape(e['error'])}</p>")
+            if "peer_error" in e:
+                parts.append(f"<p class='err'>{html.escape(c)}: the commonroad peer failed: "
+                             f"{html.escape(e['peer_error'])}</p>")  # fmt: skip
         try:
             img = figure(name, entries)
         except Exception as e:  # noqa: BLE001 - a figure that cannot be drawn is reported, not fatal
@@ -467,7 +476,11 @@ def write_report(data: dict, out_dir) -> list[Path]:
     page.write_text(render_html(data), encoding="utf-8")
     metrics = {
         c: {
-            k: (e.get("metrics") if "metrics" in e else {"error": e.get("error")})
+            k: (
+                {**e["metrics"], **({"peer_error": e["peer_error"]} if "peer_error" in e else {})}
+                if "metrics" in e
+                else {"error": e.get("error")}
+            )
             for k, e in data["runs"][c].items()
         }
         for c in data["configs"]

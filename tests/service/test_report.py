@@ -110,3 +110,13 @@ def test_progress_bar_lines():
     p.step("b")
     lines = buf.getvalue().splitlines()
     assert re.match(r"\[##\.\.\.\.\.\.\] 1/4 a", lines[0]) and re.match(r"\[####\.\.\.\.\] 2/4 b", lines[1])
+
+
+def test_a_failing_peer_keeps_our_run():
+    """The BMW spins out in the sine with dwell and the MB peer, driven with its steering, diverges:
+    that is noted beside our run, whose metrics stay (and the report does not fail for it)."""
+    suite = [("sine-dwell", "sine-dwell", {}, "Sine with dwell")]
+    data = R.run_suite(["cr-bmw-320i"], suite=suite, dt=2e-3, progress=R.Progress(1, io.StringIO()))
+    e = data["runs"]["cr-bmw-320i / own tyres"]["sine-dwell"]
+    assert "error" not in e and e["metrics"]["yaw_rate_peak_deg_s"] > 0 and "diverged" in e["peer_error"]
+    assert "the commonroad peer failed: FloatingPointError: the MB peer diverged" in R.render_html(data)
