@@ -54,13 +54,19 @@ def gear_for_speed(p: np.ndarray, v: float, rpm_min: float = 2000.0) -> int:
     return 1
 
 
+def engine_torque_limits(p: np.ndarray, we: float) -> tuple[float, float]:
+    """Closed-throttle and full-load engine torque [N m] at engine speed we [rad/s] (the maps'
+    polynomials, thesis chapter 7)."""
+    tmin = (p[L.P_TORQUE_MIN_C2] * we + p[L.P_TORQUE_MIN_C1]) * we
+    tmax = (p[L.P_TORQUE_MAX_C3] * we + p[L.P_TORQUE_MAX_C2]) * we * we + p[L.P_TORQUE_MAX_C1] * we
+    return float(tmin), float(tmax)
+
+
 def _torque_span(p: np.ndarray, v: float, gear: int) -> tuple[float, float]:
     """(full-load minus closed-throttle engine torque [N m], total ratio) at v [m/s] in gear."""
     i_t = _ratio(p, gear)
-    we = abs(v) / p[L.P_WHEEL_RADIUS] * i_t
-    tmin = (p[L.P_TORQUE_MIN_C2] * we + p[L.P_TORQUE_MIN_C1]) * we
-    tmax = ((p[L.P_TORQUE_MAX_C3] * we + p[L.P_TORQUE_MAX_C2]) * we + p[L.P_TORQUE_MAX_C1]) * we
-    return float(tmax - tmin), i_t
+    tmin, tmax = engine_torque_limits(p, abs(v) / p[L.P_WHEEL_RADIUS] * i_t)
+    return tmax - tmin, i_t
 
 
 def accel_command(p: np.ndarray, a: float, v: float, gear: int, brake_kpa: float) -> float:
@@ -85,8 +91,7 @@ def road_load_throttle(p: np.ndarray, v: float, gear: int) -> float:
     i_t = _ratio(p, gear)
     we = abs(v) / p[L.P_WHEEL_RADIUS] * i_t
     t_need = f * p[L.P_WHEEL_RADIUS] / (p[L.P_EFFICIENCY] * i_t)
-    tmin = (p[L.P_TORQUE_MIN_C2] * we + p[L.P_TORQUE_MIN_C1]) * we
-    tmax = ((p[L.P_TORQUE_MAX_C3] * we + p[L.P_TORQUE_MAX_C2]) * we + p[L.P_TORQUE_MAX_C1]) * we
+    tmin, tmax = engine_torque_limits(p, we)
     if tmax <= tmin:
         return 1.0
     return float(min(max((t_need - tmin) / (tmax - tmin), 0.0), 1.0))

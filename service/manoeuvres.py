@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dynamics import layout as L
+from service import drivers
 from service.simulation import Simulation, SimulationError
 
 __all__ = [
@@ -103,39 +104,14 @@ def _ratio(sim: Simulation, gear: int) -> float:
     return float(sim.p[L.P_GEAR_1 + gear - 1] * sim.p[L.P_FINAL_DRIVE])
 
 
-def _engine_rpm_at(sim: Simulation, v: float, gear: int) -> float:
-    return v / sim.p[L.P_WHEEL_RADIUS] * _ratio(sim, gear) * 30.0 / math.pi
-
-
 def gear_for_speed(sim: Simulation, v: float, rpm_min: float = 2000.0) -> int:
     """Highest forward gear whose engine speed at v [m/s] is at least rpm_min (1st if none)."""
-    for gear in range(5, 0, -1):
-        if _engine_rpm_at(sim, v, gear) >= rpm_min:
-            return gear
-    return 1
-
-
-def _full_load(p: np.ndarray, we: float) -> float:
-    return float((p[L.P_TORQUE_MAX_C3] * we + p[L.P_TORQUE_MAX_C2]) * we * we + p[L.P_TORQUE_MAX_C1] * we)
-
-
-def _closed_throttle(p: np.ndarray, we: float) -> float:
-    return float((p[L.P_TORQUE_MIN_C2] * we + p[L.P_TORQUE_MIN_C1]) * we)
+    return drivers.gear_for_speed(sim.p, v, rpm_min)
 
 
 def road_load_throttle(sim: Simulation, v: float, gear: int) -> float:
     """Throttle that balances drag and rolling resistance at v [m/s] in gear (feed-forward guess)."""
-    p = sim.p
-    f = 0.5 * p[L.P_AIR_DENSITY] * p[L.P_DRAG_COEFFICIENT] * p[L.P_FRONTAL_AREA] * v * v
-    f += p[L.P_ROLLING_RESISTANCE] * p[L.P_MASS] * p[L.P_GRAVITY]
-    i_t = _ratio(sim, gear)
-    we = v / p[L.P_WHEEL_RADIUS] * i_t
-    t_need = f * p[L.P_WHEEL_RADIUS] / (p[L.P_EFFICIENCY] * i_t)
-    tmin = _closed_throttle(p, we)
-    tmax = _full_load(p, we)
-    if tmax <= tmin:
-        return 1.0
-    return float(min(max((t_need - tmin) / (tmax - tmin), 0.0), 1.0))
+    return drivers.road_load_throttle(sim.p, v, gear)
 
 
 class SpeedHold:
