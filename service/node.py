@@ -732,6 +732,10 @@ def warm_up() -> None:
     # the output packing kernel
     recs = [np.zeros(1, dtype=d).view(np.uint8) for _, d in wire.OUTPUTS.values()]
     pack_outputs(sim.y, sim.x, sim.u, np.zeros(3), 1.0, np.zeros(3, np.uint64), 0.0, 0.0, 0, *recs)
+    # the scripted path-following driver's module, so a ctl/driver request never imports in a tick
+    from service.validation import TrackDriver
+
+    TrackDriver(10.0, sim.p, sim.profile.cabin.body_width).inputs(0.0, sim.y, 1e-3, sim.u.copy())
     # every tyre model and the bumpless re-mapping kernel, so a ctl/tire switch never compiles
     for model in ("magic-formula", "similarity", "brush"):
         sim.set_tire(model)
