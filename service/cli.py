@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("target", nargs="?", help="profile name or file (show, validate)")
     pp.set_defaults(func=_cmd_profiles)
 
-    sp = sub.add_parser("simulate", help="run an open-loop manoeuvre offline")
+    sp = sub.add_parser("simulate", help="run a test manoeuvre offline (open or closed loop)")
     from service.manoeuvres import add_simulate_arguments
 
     add_simulate_arguments(sp)

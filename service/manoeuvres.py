@@ -1076,7 +1076,7 @@ _SPECIAL_PLOTS = {
 
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``vdm simulate``."""
-    parser.description = "Run an open-loop test manoeuvre offline and report its metrics."
+    parser.description = "Run a test manoeuvre offline (open or closed loop) and report its metrics."
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = (
         "manoeuvres:\n"
