@@ -7,7 +7,8 @@ Figures (``vdm bench --live``, or ``python -m service.bench_live``):
   process (counted by seq from the first one it saw); lost = published - received, and of those
   the ones published after the last one received (in flight when the node stopped),
 - input-to-output latency: a driver input put with a new sequence number (consumer 0 is the cabin,
-  ``--driver-hz``) until the first output carrying that ``driver_seq`` arrives back in that process;
+  ``--driver-hz``, each at a random phase of the node's period) until the first output carrying
+  that ``driver_seq`` arrives back in that process;
   split (wall clock, one machine) at the start of the tick that applied it: put to tick, tick to
   arrival,
 - node RSS (``/proc/<pid>/status`` VmRSS) at the start and the end of the window, and its peak.
@@ -23,6 +24,7 @@ import contextlib
 import json
 import math
 import os
+import random
 import signal
 import socket
 import struct
@@ -79,6 +81,7 @@ def consumer_main(argv=None) -> int:
     ap.add_argument("--connect", required=True)
     ap.add_argument("--rig", required=True)
     ap.add_argument("--driver-hz", type=float, default=0.0, help="send driver inputs at this rate (0: none)")
+    ap.add_argument("--jitter", type=float, default=1e-3, help="each input sent up to this late [s]")
     ap.add_argument("--timeout", type=float, default=600.0, help="give up waiting for the node's stop")
     args = ap.parse_args(argv)
 
@@ -139,7 +142,17 @@ def consumer_main(argv=None) -> int:
         seq = 0
         t0 = perf()
         deadline = t0
+        rng = random.Random(1)
         while not drive_stop.is_set():
+            # a cabin's clock is not the node's: each input goes out at a random phase of the
+            # node's period, so that the latency samples the wait for the next tick uniformly
+            # (a fixed phase would make the put-to-tick leg whatever that phase happens to give)
+            send_at = deadline + rng.uniform(0.0, args.jitter)
+            while True:
+                rest = send_at - perf()
+                if rest <= 0:
+                    break
+                drive_stop.wait(rest)
             seq += 1
             tt = perf() - t0
             payload = wire.encode_input(
@@ -154,10 +167,7 @@ def consumer_main(argv=None) -> int:
             sent[seq] = (perf(), time.time())
             pub.put(payload)
             deadline += period
-            rest = deadline - perf()
-            if rest > 0:
-                drive_stop.wait(rest)
-            else:
+            if deadline < perf():
                 deadline = perf()
 
     # ready once outputs flow
@@ -183,12 +193,16 @@ def consumer_main(argv=None) -> int:
     lat = [(a[0] - s[0]) * 1e3 for s, a in both]
     leg_in = [(a[2] - s[1]) * 1e3 for s, a in both]  # put until the start of the tick that applied it
     leg_out = [(a[1] - a[2]) * 1e3 for s, a in both]  # that tick's start until the arrival here
+    if os.environ.get("BENCH_DUMP"):
+        with open(os.environ["BENCH_DUMP"], "w") as f:
+            json.dump([(s[0], a[0], a[1], a[2], s[1]) for s, a in both], f)
     out = {
         "stopped_seen": stopped.is_set(),
         "received": {k: len(v) for k, v in seen.items()},
         "first_seq": {k: min(v) if v else None for k, v in seen.items()},
         "last_seq": {k: max(v) if v else None for k, v in seen.items()},
         "duplicates": dup,
+        "missing": {k: sorted(set(range(min(v), max(v) + 1)) - v)[:20] if v else [] for k, v in seen.items()},
         "status": final.get("status"),
     }
     if args.driver_hz > 0:
@@ -216,12 +230,13 @@ def measure_live(
     driver_hz: float = 200.0,
     realtime: str = "auto",
     rig: str = "bench",
+    node_args: tuple[str, ...] = (),
 ) -> dict:
     port = _free_port()
     ep = f"tcp/127.0.0.1:{port}"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     node_argv = [sys.executable, "-m", "service.cli", "node", "--rig", rig, "--listen", ep,
-                 "--rate", str(rate), "--realtime", realtime, "--start", "running"]  # fmt: skip
+                 "--rate", str(rate), "--realtime", realtime, "--start", "running", *node_args]  # fmt: skip
     node = subprocess.Popen(
         node_argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
         preexec_fn=_die_with_parent,
@@ -236,7 +251,7 @@ def measure_live(
         for i in range(consumers):
             argv = [sys.executable, "-m", "service.bench_live", "consumer", "--connect", ep, "--rig", rig]
             if i == 0:
-                argv += ["--driver-hz", str(driver_hz)]
+                argv += ["--driver-hz", str(driver_hz), "--jitter", str(1.0 / rate)]
             procs.append(
                 subprocess.Popen(
                     argv,
@@ -328,6 +343,7 @@ def _summarise(seconds, rate, driver_hz, status0, results, rss, node_rc, node_ou
                     if (published is not None and last is not None)
                     else None,
                     "duplicates": r["duplicates"][key],
+                    "missing_seqs": r.get("missing", {}).get(key, []),
                 }
             )
         per_key[key] = rows
@@ -440,9 +456,17 @@ def main(argv=None) -> int:
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--driver-hz", type=float, default=200.0)
     ap.add_argument("--realtime", choices=["auto", "off"], default="auto")
+    ap.add_argument("--spin", type=float, help="the node's --spin [ms] (default: the node's)")
+    ap.add_argument("--node-args", default="", help="more arguments for the node, one shell-quoted string")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    res = measure_live(args.seconds, args.consumers, args.rate, args.driver_hz, args.realtime)
+    import shlex
+
+    node_args = () if args.spin is None else ("--spin", str(args.spin))
+    node_args += tuple(shlex.split(args.node_args))
+    res = measure_live(
+        args.seconds, args.consumers, args.rate, args.driver_hz, args.realtime, node_args=node_args
+    )
     print(json.dumps(res, indent=2) if args.json else format_live(res))
     return 0
 

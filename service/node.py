@@ -1,13 +1,14 @@
 """``vdm node``: the model as a real-time zenoh service, one process, one vehicle, one rig.
 
 One thread runs a fixed-rate loop on absolute deadlines (sleep, then a spin of ``--spin`` before the
-deadline; SCHED_FIFO and mlockall when permitted; the garbage collector frozen after start-up; every
-late tick counted; never a burst to catch up). A tick: poll the inputs
-(``RingChannel(1)`` subscribers, ``try_recv``: latest value wins), validate them, poll the control
-queryables, one compiled model step (``dynamics.integrator.step``, nogil), pack the outputs into
-preallocated records and ``put`` them (congestion control DROP, priority REAL_TIME). Status JSON goes
-out a few times a second on a lower priority. There are no Python callbacks on the hot path and no
-other CPU-bound thread in the process.
+deadline; when permitted SCHED_FIFO, mlockall, a PM QoS request that keeps idle CPUs polling, and
+zenoh's TX threads on the loop's CPU; the garbage collector frozen after start-up; every late tick
+counted; never a burst to catch up). A tick: poll the inputs (``RingChannel(1)`` subscribers,
+``try_recv``: latest value wins), validate them, poll the control queryables, one compiled model
+step (``dynamics.integrator.step``, nogil), pack the outputs into preallocated records and ``put``
+them (congestion control DROP, priority REAL_TIME). Status JSON goes out a few times a second on a
+lower priority. There are no Python callbacks on the hot path and no other CPU-bound thread in the
+process.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -50,6 +52,7 @@ class NodeConfig:
     max_swap_speed: float = 0.5  # [m/s] profile swaps only below this speed (or when paused)
     duration: float | None = None  # [s] stop after this wall time (tests, bench)
     spin: float = 5e-4  # [s] busy-wait before each deadline (the rest of the period is slept)
+    cpu: int | None = None  # the loop's and zenoh TX's CPU with SCHED_FIFO (None: the last allowed)
     extra: dict = field(default_factory=dict)
 
 
@@ -226,7 +229,8 @@ def make_scripted_driver(mode: str, speed: float, profile, p):
 
 # ------------------------------------------------------------------------------------------------
 def _try_realtime(mode: str) -> str:
-    """SCHED_FIFO for the calling (loop) thread, and its memory locked, where the process may."""
+    """SCHED_FIFO for the calling (loop) thread, its memory locked, and idle CPUs kept out of deep
+    sleep (a PM QoS request of 0 us on /dev/cpu_dma_latency), where the process may."""
     if mode == "off":
         return "normal (realtime off)"
     try:
@@ -241,7 +245,87 @@ def _try_realtime(mode: str) -> str:
             rt += ", memory locked"
     except OSError:
         pass
+    if _hold_cpu_dma_latency(0):
+        rt += ", cpu_dma_latency 0 us"
     return rt
+
+
+class TxColocation:
+    """The loop thread and zenoh's transmit threads on one CPU; every other thread on all of them.
+
+    The node's outputs are five ``put`` calls in a row. zenoh's TX task, woken by the first, would
+    otherwise run on the other CPU while the loop is still writing the batch; finding the batch
+    locked or still growing it backs off on a tokio timer, whose 1 ms resolution holds the whole
+    tick's batch back by one or two periods (measured: 5-10 % of the ticks arrived a period late,
+    tick-to-arrival p99 2.2 ms). On the loop's CPU the TX thread runs only once the loop has put all
+    five and gone to sleep, finds the batch complete and sends it at once. zenoh starts its TX
+    threads with the first link, so the node applies this again whenever its thread count changes
+    (one ``stat`` per check)."""
+
+    def __init__(self, cpu: int | None = None):
+        allowed = sorted(os.sched_getaffinity(0))
+        self.all = set(allowed)
+        self.cpu = allowed[-1] if cpu is None else cpu
+        if self.cpu not in self.all:
+            raise ValueError(f"CPU {self.cpu} is not one this process may use ({allowed})")
+        self.loop_tid = None
+        self.nthreads = -1
+        self.tx = 0
+
+    def pin_loop(self) -> None:
+        """Pin the calling thread (the loop) to the chosen CPU."""
+        self.loop_tid = threading.get_native_id()
+        os.sched_setaffinity(0, {self.cpu})
+
+    def check(self) -> None:
+        try:
+            n = os.stat("/proc/self/task").st_nlink
+        except OSError:
+            return
+        if n != self.nthreads:
+            self.nthreads = n
+            self.apply()
+
+    def apply(self) -> None:
+        tx = 0
+        for entry in os.listdir("/proc/self/task"):
+            tid = int(entry)
+            if tid == self.loop_tid:
+                continue
+            try:
+                with open(f"/proc/self/task/{entry}/comm") as f:
+                    name = f.read().strip()
+                is_tx = name.startswith("tx-")
+                os.sched_setaffinity(tid, {self.cpu} if is_tx else self.all)
+                tx += is_tx
+            except OSError:  # the thread ended meanwhile
+                continue
+        self.tx = tx
+
+
+_PM_QOS_FD: list[int] = []  # the open request; the kernel drops it when the process ends
+
+
+def _hold_cpu_dma_latency(us: int) -> bool:
+    """Ask the kernel's PM QoS for at most ``us`` of CPU wake-up latency, as cyclictest does.
+
+    An idle CPU then polls instead of halting: a halted virtual CPU is descheduled by the
+    hypervisor, and its next timer interrupt (the loop's wake-up) or the next packet for a zenoh
+    thread waits for the host to run it again; measured here, that turned 0.2-0.3 % of ticks late
+    by more than a period into 0.04 %. The request holds while the file stays open."""
+    if _PM_QOS_FD:
+        return True
+    try:
+        fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
+    except OSError:
+        return False
+    try:
+        os.write(fd, int(us).to_bytes(4, sys.byteorder, signed=True))
+    except OSError:
+        os.close(fd)
+        return False
+    _PM_QOS_FD.append(fd)
+    return True
 
 
 class Node:
@@ -316,6 +400,7 @@ class Node:
         self.ctl_counts = {"ok": 0, "error": 0}
         self.stop_requested = False
         self.rt = "not started"
+        self.coloc = None
         self.started_wall = time.time()
         self.head = np.array(cfg.head_point if cfg.head_point is not None else (0.0, 0.0, 0.0), dtype=float)
         self._outputs_of_state()
@@ -612,6 +697,7 @@ class Node:
                 "overruns": self.overruns,
                 "lateness": self.stats.summary(),
                 "scheduling": self.rt,
+                "tx_threads_on_loop_cpu": None if self.coloc is None else self.coloc.tx,
             },
             "inputs": {k: p.status(now) for k, p in self.ports.items()},
             "control": dict(self.ctl_counts),
@@ -649,6 +735,16 @@ class Node:
 
     def run(self) -> int:
         self.rt = _try_realtime(self.cfg.realtime)
+        self.coloc = None
+        if self.rt.startswith("SCHED_FIFO") and len(os.sched_getaffinity(0)) > 1:
+            try:
+                coloc = TxColocation(self.cfg.cpu)
+                coloc.pin_loop()
+                coloc.check()
+                self.coloc = coloc
+                self.rt += f", loop and zenoh TX on CPU {coloc.cpu}"
+            except (OSError, ValueError) as e:
+                self.rt += f", no CPU placement ({e})"
         # the cyclic garbage collector: everything start-up made (numba, zenoh, pydantic: some 10^5
         # objects) frozen out of its reach, and no automatic collection inside a tick; the young
         # objects are collected once a second after a tick that left time to spare (a tick makes
@@ -673,6 +769,7 @@ class Node:
         perf = time.perf_counter
         sleep = time.sleep
         status_due = False
+        coloc = self.coloc
         while not self.stop_requested:
             now = perf()
             lateness = now - deadline
@@ -700,6 +797,9 @@ class Node:
                 t = perf()
             elif self.ticks % gc_every == 0 and deadline - t > 0.6 * period:
                 gc.collect(1)
+                t = perf()
+            elif coloc is not None and self.ticks % 100 == 0 and deadline - t > 0.6 * period:
+                coloc.check()  # a new link's TX thread joins the loop's CPU
                 t = perf()
             rest = deadline - t - spin
             if rest > 0:
@@ -764,6 +864,11 @@ def add_node_arguments(ap) -> None:
         help="busy-wait this long [ms] before each deadline, sleep the rest (0-0.9 of the period)",
     )
     ap.add_argument(
+        "--cpu",
+        type=int,
+        help="with SCHED_FIFO: the CPU for the loop and zenoh's TX threads (default: the last one allowed)",
+    )
+    ap.add_argument(
         "--allow-fault-injection", action="store_true", help="accept ctl/run inject_fault (tests)"
     )
     add_zenoh_arguments(ap)
@@ -807,6 +912,7 @@ def main_node(args) -> int:
         allow_fault_injection=args.allow_fault_injection,
         duration=args.duration,
         spin=max(0.0, args.spin) * 1e-3,
+        cpu=args.cpu,
     )
     t0 = time.perf_counter()
     warm_up()
