@@ -1,8 +1,8 @@
 """``vdm node``: the model as a real-time zenoh service, one process, one vehicle, one rig.
 
 One thread runs a fixed-rate loop on absolute deadlines (sleep, then a spin of ``--spin`` before the
-deadline; when permitted SCHED_FIFO, mlockall, a PM QoS request that keeps idle CPUs polling, and
-zenoh's TX threads on the loop's CPU; the garbage collector frozen after start-up; every late tick
+deadline; when permitted SCHED_FIFO, mlockall, the loop and zenoh's TX threads on one CPU that polls
+when idle: ``service/rtsetup.py``; the garbage collector frozen after start-up; every late tick
 counted; never a burst to catch up). A tick: poll the inputs (``RingChannel(1)`` subscribers,
 ``try_recv``: latest value wins), validate them, poll the control queryables, one compiled model
 step (``dynamics.integrator.step``, nogil), pack the outputs into preallocated records and ``put``
@@ -19,7 +19,6 @@ import math
 import os
 import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -29,6 +28,7 @@ from dynamics import layout as L
 from dynamics.integrator import step as model_step
 from schemas import wire
 from service.outpack import pack_outputs
+from service.rtsetup import IdlePoll, TxColocation, try_realtime
 from service.simulation import Simulation
 
 G = 9.81
@@ -51,7 +51,7 @@ class NodeConfig:
     allow_fault_injection: bool = False
     max_swap_speed: float = 0.5  # [m/s] profile swaps only below this speed (or when paused)
     duration: float | None = None  # [s] stop after this wall time (tests, bench)
-    spin: float = 5e-4  # [s] busy-wait before each deadline (the rest of the period is slept)
+    spin: float | None = None  # [s] busy-wait before each deadline (None: 0.2 ms if the CPU polls, else 0.5)
     cpu: int | None = None  # the loop's and zenoh TX's CPU with SCHED_FIFO (None: the last allowed)
     extra: dict = field(default_factory=dict)
 
@@ -227,107 +227,6 @@ def make_scripted_driver(mode: str, speed: float, profile, p):
     return ScriptedDriver(mode, speed, profile)
 
 
-# ------------------------------------------------------------------------------------------------
-def _try_realtime(mode: str) -> str:
-    """SCHED_FIFO for the calling (loop) thread, its memory locked, and idle CPUs kept out of deep
-    sleep (a PM QoS request of 0 us on /dev/cpu_dma_latency), where the process may."""
-    if mode == "off":
-        return "normal (realtime off)"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-        rt = "SCHED_FIFO 10"
-    except (PermissionError, OSError, AttributeError) as e:
-        return f"normal (SCHED_FIFO not permitted: {e.__class__.__name__})"
-    try:  # no page fault in the loop: mlockall(MCL_CURRENT | MCL_FUTURE)
-        import ctypes
-
-        if ctypes.CDLL("libc.so.6", use_errno=True).mlockall(3) == 0:
-            rt += ", memory locked"
-    except OSError:
-        pass
-    if _hold_cpu_dma_latency(0):
-        rt += ", cpu_dma_latency 0 us"
-    return rt
-
-
-class TxColocation:
-    """The loop thread and zenoh's transmit threads on one CPU; every other thread on all of them.
-
-    The node's outputs are five ``put`` calls in a row. zenoh's TX task, woken by the first, would
-    otherwise run on the other CPU while the loop is still writing the batch; finding the batch
-    locked or still growing it backs off on a tokio timer, whose 1 ms resolution holds the whole
-    tick's batch back by one or two periods (measured: 5-10 % of the ticks arrived a period late,
-    tick-to-arrival p99 2.2 ms). On the loop's CPU the TX thread runs only once the loop has put all
-    five and gone to sleep, finds the batch complete and sends it at once. zenoh starts its TX
-    threads with the first link, so the node applies this again whenever its thread count changes
-    (one ``stat`` per check)."""
-
-    def __init__(self, cpu: int | None = None):
-        allowed = sorted(os.sched_getaffinity(0))
-        self.all = set(allowed)
-        self.cpu = allowed[-1] if cpu is None else cpu
-        if self.cpu not in self.all:
-            raise ValueError(f"CPU {self.cpu} is not one this process may use ({allowed})")
-        self.loop_tid = None
-        self.nthreads = -1
-        self.tx = 0
-
-    def pin_loop(self) -> None:
-        """Pin the calling thread (the loop) to the chosen CPU."""
-        self.loop_tid = threading.get_native_id()
-        os.sched_setaffinity(0, {self.cpu})
-
-    def check(self) -> None:
-        try:
-            n = os.stat("/proc/self/task").st_nlink
-        except OSError:
-            return
-        if n != self.nthreads:
-            self.nthreads = n
-            self.apply()
-
-    def apply(self) -> None:
-        tx = 0
-        for entry in os.listdir("/proc/self/task"):
-            tid = int(entry)
-            if tid == self.loop_tid:
-                continue
-            try:
-                with open(f"/proc/self/task/{entry}/comm") as f:
-                    name = f.read().strip()
-                is_tx = name.startswith("tx-")
-                os.sched_setaffinity(tid, {self.cpu} if is_tx else self.all)
-                tx += is_tx
-            except OSError:  # the thread ended meanwhile
-                continue
-        self.tx = tx
-
-
-_PM_QOS_FD: list[int] = []  # the open request; the kernel drops it when the process ends
-
-
-def _hold_cpu_dma_latency(us: int) -> bool:
-    """Ask the kernel's PM QoS for at most ``us`` of CPU wake-up latency, as cyclictest does.
-
-    An idle CPU then polls instead of halting: a halted virtual CPU is descheduled by the
-    hypervisor, and its next timer interrupt (the loop's wake-up) or the next packet for a zenoh
-    thread waits for the host to run it again; measured here, that turned 0.2-0.3 % of ticks late
-    by more than a period into 0.04 %. The request holds while the file stays open."""
-    if _PM_QOS_FD:
-        return True
-    try:
-        fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
-    except OSError:
-        return False
-    try:
-        os.write(fd, int(us).to_bytes(4, sys.byteorder, signed=True))
-    except OSError:
-        os.close(fd)
-        return False
-    _PM_QOS_FD.append(fd)
-    return True
-
-
 class Node:
     def __init__(self, cfg: NodeConfig, session):
         import zenoh
@@ -401,6 +300,8 @@ class Node:
         self.stop_requested = False
         self.rt = "not started"
         self.coloc = None
+        self.idle = None
+        self.spin = cfg.spin
         self.started_wall = time.time()
         self.head = np.array(cfg.head_point if cfg.head_point is not None else (0.0, 0.0, 0.0), dtype=float)
         self._outputs_of_state()
@@ -734,17 +635,39 @@ class Node:
         self._publish(wall)
 
     def run(self) -> int:
-        self.rt = _try_realtime(self.cfg.realtime)
+        self.rt = try_realtime(self.cfg.realtime)
         self.coloc = None
-        if self.rt.startswith("SCHED_FIFO") and len(os.sched_getaffinity(0)) > 1:
-            try:
-                coloc = TxColocation(self.cfg.cpu)
-                coloc.pin_loop()
-                coloc.check()
-                self.coloc = coloc
-                self.rt += f", loop and zenoh TX on CPU {coloc.cpu}"
-            except (OSError, ValueError) as e:
-                self.rt += f", no CPU placement ({e})"
+        self.idle = None
+        if self.rt.startswith("SCHED_FIFO"):
+            cpu = None
+            if len(os.sched_getaffinity(0)) > 1:
+                try:
+                    coloc = TxColocation(self.cfg.cpu)
+                    coloc.pin_loop()
+                    coloc.check()
+                    self.coloc = coloc
+                    cpu = coloc.cpu
+                    self.rt += f", loop and zenoh TX on CPU {cpu}"
+                except (OSError, ValueError) as e:
+                    self.rt += f", no CPU placement ({e})"
+            else:
+                cpu = next(iter(os.sched_getaffinity(0)))
+            self.idle = IdlePoll(cpu)
+            mode = self.idle.acquire()
+            if mode != "none":
+                self.rt += f", {mode}"
+        if self.cfg.spin is None:  # a polling CPU wakes on time; a halting one may not
+            self.spin = 2e-4 if self.idle is not None and self.idle.polling() else 5e-4
+        else:
+            self.spin = self.cfg.spin
+        self.rt += f", spin {self.spin * 1e3:g} ms"
+        try:
+            return self._run()
+        finally:
+            if self.idle is not None:
+                self.idle.release()
+
+    def _run(self) -> int:
         # the cyclic garbage collector: everything start-up made (numba, zenoh, pydantic: some 10^5
         # objects) frozen out of its reach, and no automatic collection inside a tick; the young
         # objects are collected once a second after a tick that left time to spare (a tick makes
@@ -762,7 +685,7 @@ class Node:
     def _loop(self) -> int:
         period = self.dt
         gc_every = max(1, int(self.cfg.rate))  # ticks between two collections of the young objects
-        spin = min(self.cfg.spin, 0.9 * period)
+        spin = min(self.spin, 0.9 * period)
         status_every = max(1, int(round(self.cfg.rate / self.cfg.status_hz)))
         end = None if self.cfg.duration is None else time.perf_counter() + self.cfg.duration
         deadline = time.perf_counter()
@@ -860,8 +783,8 @@ def add_node_arguments(ap) -> None:
     ap.add_argument(
         "--spin",
         type=float,
-        default=0.5,
-        help="busy-wait this long [ms] before each deadline, sleep the rest (0-0.9 of the period)",
+        help="busy-wait this long [ms] before each deadline, sleep the rest (0-0.9 of the period; "
+        "default 0.2 where the loop's CPU polls when idle, else 0.5)",
     )
     ap.add_argument(
         "--cpu",
@@ -911,7 +834,7 @@ def main_node(args) -> int:
         driver_speed=args.driver_speed,
         allow_fault_injection=args.allow_fault_injection,
         duration=args.duration,
-        spin=max(0.0, args.spin) * 1e-3,
+        spin=None if args.spin is None else max(0.0, args.spin) * 1e-3,
         cpu=args.cpu,
     )
     t0 = time.perf_counter()

@@ -1,0 +1,161 @@
+"""The node's operating-system set-up (``service/rtsetup.py``): idle polling and CPU placement.
+
+The unit tests use a temporary sysfs tree and a thread named like zenoh's TX threads; the last test
+runs ``vdm node --realtime auto`` as a new user would (root, so SCHED_FIFO is permitted) and checks,
+in ``/proc`` and ``/sys``, that the loop and zenoh's TX thread share one CPU, that this CPU polls
+while the node runs, and that the kernel setting is given back when it stops.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from service.rtsetup import IdlePoll, TxColocation
+from tests.service.node_support import Collector, NodeProcess, open_client
+
+
+def _sysfs(tmp_path: Path, cpu: int, value: str) -> Path:
+    f = tmp_path / f"cpu{cpu}" / "power" / "pm_qos_resume_latency_us"
+    f.parent.mkdir(parents=True)
+    f.write_text(value + "\n")
+    return f
+
+
+def test_idle_poll_sets_and_restores_the_cpu_request(tmp_path):
+    f = _sysfs(tmp_path, 3, "0")
+    idle = IdlePoll(3, root=str(tmp_path), dev=str(tmp_path / "missing-dev"))
+    assert idle.acquire() == "CPU 3 polls when idle"
+    assert f.read_text() == "n/a" and idle.polling()
+    idle.release()
+    assert f.read_text() == "0"
+    idle.release()  # twice is harmless
+    assert f.read_text() == "0"
+
+
+def test_idle_poll_leaves_an_existing_setting_alone(tmp_path):
+    f = _sysfs(tmp_path, 0, "n/a")
+    idle = IdlePoll(0, root=str(tmp_path), dev=str(tmp_path / "missing-dev"))
+    assert idle.polling() is False
+    assert idle.acquire() == "CPU 0 polls when idle"
+    idle.release()
+    assert f.read_text().strip() == "n/a"  # it was so before the node: not ours to undo
+
+
+def test_idle_poll_falls_back_to_the_global_request_then_to_nothing(tmp_path):
+    dev = tmp_path / "cpu_dma_latency"
+    dev.write_bytes(b"")
+    idle = IdlePoll(1, root=str(tmp_path / "no-sysfs"), dev=str(dev))
+    assert idle.acquire() == "all CPUs poll when idle (cpu_dma_latency 0)"
+    assert dev.read_bytes() == (0).to_bytes(4, "little", signed=True)
+    idle.release()
+    assert idle.fd is None
+    none = IdlePoll(1, root=str(tmp_path / "no-sysfs"), dev=str(tmp_path / "no-dev"))
+    assert none.acquire() == "none" and not none.polling()
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to place threads apart")
+def test_tx_threads_go_to_the_loop_cpu_and_the_others_to_all():
+    allowed = set(os.sched_getaffinity(0))
+    coloc = TxColocation()
+    assert coloc.cpu == max(allowed)
+    with pytest.raises(ValueError, match="not one this process may use"):
+        TxColocation(cpu=max(allowed) + 1000)
+    ready, done = threading.Event(), threading.Event()
+    tids = {}
+
+    def worker(name: bytes, pin: set[int]):
+        ctypes.CDLL("libc.so.6").prctl(15, name, 0, 0, 0)  # PR_SET_NAME, as tokio names its threads
+        os.sched_setaffinity(0, pin)  # inherited from a pinned creator, say
+        tids[name] = threading.get_native_id()
+        if len(tids) == 2:
+            ready.set()
+        done.wait(10)
+
+    threads = [
+        threading.Thread(target=worker, args=(b"tx-7", allowed), daemon=True),
+        threading.Thread(target=worker, args=(b"rx-7", {coloc.cpu}), daemon=True),
+    ]
+    for t in threads:
+        t.start()
+    try:
+        assert ready.wait(5)
+        coloc.check()
+        assert os.sched_getaffinity(tids[b"tx-7"]) == {coloc.cpu}
+        assert os.sched_getaffinity(tids[b"rx-7"]) == allowed
+        assert coloc.tx >= 1
+    finally:
+        done.set()
+        for t in threads:
+            t.join(5)
+    assert os.sched_getaffinity(0) == allowed  # the test's own thread untouched (no pin_loop)
+
+
+def _fifo_permitted() -> bool:
+    try:
+        pid = os.fork()
+    except OSError:
+        return False
+    if pid == 0:  # try in a child so that this process keeps its policy
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            os._exit(0)
+        except OSError:
+            os._exit(1)
+    return os.waitpid(pid, 0)[1] == 0
+
+
+def _cpus_allowed(pid: int, tid: int) -> set[int]:
+    text = Path(f"/proc/{pid}/task/{tid}/status").read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("Cpus_allowed_list:"))
+    cpus: set[int] = set()
+    for part in line.split(":", 1)[1].strip().split(","):
+        a, _, b = part.partition("-")
+        cpus.update(range(int(a), int(b or a) + 1))
+    return cpus
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to place threads apart")
+def test_node_realtime_auto_places_its_threads_and_gives_the_cpu_back():
+    if not _fifo_permitted():
+        pytest.skip("SCHED_FIFO is not permitted here: the node runs without its real-time set-up")
+    cpu = max(os.sched_getaffinity(0))
+    sysfs = Path(f"/sys/devices/system/cpu/cpu{cpu}/power/pm_qos_resume_latency_us")
+    writable = sysfs.exists() and os.access(sysfs, os.W_OK)
+    before = sysfs.read_text().strip() if sysfs.exists() else None
+    node = NodeProcess(rig="rt", realtime="auto").start()
+    try:
+        node.wait_ready()
+        session = open_client(connect=[node.endpoint])  # the first link: zenoh starts its TX thread
+        col = Collector(session, "rt")
+        try:
+            st = col.wait_status(lambda s: (s["loop"].get("tx_threads_on_loop_cpu") or 0) >= 1, timeout=10)
+            sched = st["loop"]["scheduling"]
+            assert sched.startswith("SCHED_FIFO 10") and f"loop and zenoh TX on CPU {cpu}" in sched
+            tasks = {int(t): (Path(f"/proc/{node.pid}/task/{t}/comm").read_text().strip())
+                     for t in os.listdir(f"/proc/{node.pid}/task")}  # fmt: skip
+            tx = [t for t, name in tasks.items() if name.startswith("tx-")]
+            rx = [t for t, name in tasks.items() if name.startswith("rx-")]
+            assert tx and all(_cpus_allowed(node.pid, t) == {cpu} for t in tx)
+            assert _cpus_allowed(node.pid, node.pid) == {cpu}  # the loop runs in the main thread
+            assert rx and all(_cpus_allowed(node.pid, t) == set(os.sched_getaffinity(0)) for t in rx)
+            if writable and before != "n/a":
+                assert f"CPU {cpu} polls when idle" in sched and "spin 0.2 ms" in sched
+                assert sysfs.read_text().strip() == "n/a"
+            col.wait_count(col.count() + 200)  # and it keeps publishing
+        finally:
+            col.close()
+            session.close()
+        assert node.terminate() == 0, node.log()
+    finally:
+        node.close()
+    if sysfs.exists():
+        deadline = time.monotonic() + 2
+        while sysfs.read_text().strip() != before and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert sysfs.read_text().strip() == before  # the kernel setting given back
