@@ -820,6 +820,10 @@ def main_node(args) -> int:
         print(f"vdm node: --input-timeout {args.input_timeout} s outside 0.005-10", file=sys.stderr)
         return 2
     head = _parse_head(args.head_point)
+    if args.cpu is not None and args.cpu not in os.sched_getaffinity(0):
+        allowed = ",".join(str(c) for c in sorted(os.sched_getaffinity(0)))
+        print(f"vdm node: --cpu {args.cpu}: not a CPU this process may use ({allowed})", file=sys.stderr)
+        return 2
     if not args.listen and not args.connect and not args.zenoh_config:
         args.listen = [DEFAULT_ENDPOINT]
     cfg = NodeConfig(

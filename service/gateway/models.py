@@ -64,7 +64,12 @@ class LoopStatus(_Open):
     late_ticks: int | None = Field(None, description="ticks that woke more than one period late")
     overruns: int | None = Field(None, description="ticks whose work took longer than a period")
     lateness: Lateness | None = None
-    scheduling: str | None = None
+    scheduling: str | None = Field(
+        None, description="the real-time set-up in effect: policy, memory, CPU placement, idle polling, spin"
+    )
+    tx_threads_on_loop_cpu: int | None = Field(
+        None, description="zenoh TX threads placed on the loop's CPU (null: no placement)"
+    )
 
 
 class DriverStatus(_Open):

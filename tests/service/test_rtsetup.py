@@ -159,3 +159,14 @@ def test_node_realtime_auto_places_its_threads_and_gives_the_cpu_back():
         while sysfs.read_text().strip() != before and time.monotonic() < deadline:
             time.sleep(0.05)
         assert sysfs.read_text().strip() == before  # the kernel setting given back
+
+
+def test_node_refuses_a_cpu_it_may_not_use():
+    import subprocess
+    import sys
+
+    bad = max(os.sched_getaffinity(0)) + 1000
+    r = subprocess.run([sys.executable, "-m", "service.cli", "node", "--cpu", str(bad)],
+                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 2
+    assert f"--cpu {bad}: not a CPU this process may use" in r.stderr
