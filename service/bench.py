@@ -117,10 +117,9 @@ def measure(seconds: float = 20.0, repeats: int = 5) -> dict:
             runs[label].append(_time_per_call(run, chunk))
     for label, r in runs.items():
         per_tyre[f"step_ns_{label}"] = statistics.median(r)
-    per_tyre["mf_over_brush_step"] = (
-        max(per_tyre["step_ns_magic_formula"], per_tyre["step_ns_magic_formula_pac2002"])
-        / per_tyre["step_ns_brush"]
-    )
+    per_tyre["mf_over_brush_step"] = max(
+        per_tyre["step_ns_magic_formula"], per_tyre["step_ns_magic_formula_pac2002"]
+    ) / per_tyre["step_ns_brush"]
     # start-up: compile from scratch, then warm-cache starts
     env = dict(os.environ)
     with tempfile.TemporaryDirectory() as cache:

@@ -93,20 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     svp = sub.add_parser("serve", help="run everything on this machine (the node on tcp/127.0.0.1:7447)")
     svp.add_argument("--rig", default="rig1")
     svp.add_argument("--profile", default="saab-9-3")
-    svp.add_argument(
-        "--driver",
-        choices=["external", "lane-change", "circle", "idle"],
-        default="external",
-        help="the node's driver: external inputs or a built-in scripted driver",
-    )
+    svp.add_argument("--driver", choices=["external", "lane-change", "circle", "idle"], default="external",
+                     help="the node's driver: external inputs or a built-in scripted driver")
     svp.add_argument("--endpoint", default="tcp/127.0.0.1:7447", help="where the node listens")
-    svp.add_argument(
-        "--rerun",
-        nargs="+",
-        default=["serve"],
-        metavar="MODE",
-        help="telemetry: serve (web viewer on 127.0.0.1:9090), spawn, connect URL, off",
-    )
+    svp.add_argument("--rerun", nargs="+", default=["serve"], metavar="MODE",
+                     help="telemetry: serve (web viewer on 127.0.0.1:9090), spawn, connect URL, off")
     svp.add_argument("--record", default="runs", metavar="DIR", help="telemetry: .rrd per run here, or off")
     svp.add_argument("--api", default="127.0.0.1:8000", help="where the gateway listens (HOST:PORT, or off)")
     svp.add_argument("--token-file", help="the gateway's API tokens (default: $VDM_API_TOKEN or a new one)")
@@ -123,12 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--json", action="store_true", help="print the figures as JSON")
     bp.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per real-time-factor run")
     bp.add_argument("--repeats", type=int, default=5, help="repeats; medians are reported")
-    bp.add_argument(
-        "--telemetry-seconds",
-        type=float,
-        default=10.0,
-        help="node lateness with telemetry off, then on: seconds per window (0 skips)",
-    )
+    bp.add_argument("--telemetry-seconds", type=float, default=10.0,
+                    help="node lateness with telemetry off, then on: seconds per window (0 skips)")
     from service.bench_live import add_live_arguments
 
     add_live_arguments(bp)  # --live, --live-seconds, --live-consumers

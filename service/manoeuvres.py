@@ -202,15 +202,8 @@ def _rnd(metrics: dict) -> dict:
 # longitudinal manoeuvres
 
 
-def accel(
-    profile=None,
-    dt: float = 1e-3,
-    shift_rpm: float = 6000.0,
-    launch_s: float = 0.5,
-    shift_s: float = 0.3,
-    t_max: float = 40.0,
-    v_target_kmh: float = 100.0,
-) -> Result:
+def accel(profile=None, dt: float = 1e-3, shift_rpm: float = 6000.0, launch_s: float = 0.5,
+          shift_s: float = 0.3, t_max: float = 40.0, v_target_kmh: float = 100.0) -> Result:
     """Full-throttle acceleration from rest: clutch launch in 1st, up-shifts at ``shift_rpm``.
 
     Launch: throttle 1 and the clutch pedal ramped from pressed (1) to released (0) over ``launch_s``.
@@ -275,9 +268,8 @@ def accel(
     return Result(t, ys, us, _rnd(metrics))
 
 
-def top_speed(
-    profile=None, dt: float = 1e-3, speed: float = 150.0 / KMH, gear: int = 5, duration: float = 120.0
-) -> Result:
+def top_speed(profile=None, dt: float = 1e-3, speed: float = 150.0 / KMH, gear: int = 5,
+              duration: float = 120.0) -> Result:
     """Full throttle in ``gear`` (5th) from ``speed`` [m/s] for ``duration`` s; v_max = final speed."""
     if not 1 <= int(gear) <= 5:
         raise ValueError(f"gear {gear}: top-speed needs a forward gear 1..5")
@@ -301,15 +293,8 @@ def top_speed(
     return Result(t, ys, us, _rnd(metrics))
 
 
-def brake(
-    profile=None,
-    dt: float = 1e-3,
-    speed: float = 100.0 / KMH,
-    pressure: float = 17000.0,
-    t_apply: float = 0.5,
-    t_max: float = 10.0,
-    v_stop: float = 0.05,
-) -> Result:
+def brake(profile=None, dt: float = 1e-3, speed: float = 100.0 / KMH, pressure: float = 17000.0,
+          t_apply: float = 0.5, t_max: float = 10.0, v_stop: float = 0.05) -> Result:
     """Straight-line braking: clutch pressed in 5th, pressure step to ``pressure`` kPa at ``t_apply``.
 
     Runs until the speed falls below ``v_stop`` [m/s] (or ``t_max`` s after the application).
@@ -354,9 +339,8 @@ def brake(
     return Result(t, ys, us, _rnd(metrics))
 
 
-def coast(
-    profile=None, dt: float = 1e-3, speed: float = 100.0 / KMH, duration: float = 60.0, slope: float = 0.0
-) -> Result:
+def coast(profile=None, dt: float = 1e-3, speed: float = 100.0 / KMH, duration: float = 60.0,
+          slope: float = 0.0) -> Result:
     """Coast-down from ``speed`` [m/s] in neutral, no pedals, for ``duration`` s, on a road of
     ``slope`` percent (uphill positive; downhill the car tends to the speed where gravity balances
     drag and rolling resistance).
@@ -394,30 +378,15 @@ def _steady_sim(profile, dt: float, speed: float, gear: int | None):
     g = gear_for_speed(sim, speed) if gear is None else int(gear)
     if not 1 <= g <= 5:
         raise ValueError(f"gear {g}: the speed-hold manoeuvres need a forward gear 1..5")
-    sim.set_inputs(
-        throttle=road_load_throttle(sim, speed, g),
-        clutch=0.0,
-        gear=g,
-        brake_kpa=0.0,
-        steer_sw=0.0,
-        steer_sw_rate=0.0,
-    )
+    sim.set_inputs(throttle=road_load_throttle(sim, speed, g), clutch=0.0, gear=g, brake_kpa=0.0,
+                   steer_sw=0.0, steer_sw_rate=0.0)
     sim.reset(speed=speed, gear=g)
     return sim, g
 
 
-def circle(
-    profile=None,
-    dt: float = 1e-3,
-    speed: float = 22.2,
-    direction: str = "left",
-    rate: float = 1.0,
-    duration: float = 150.0,
-    gear: int | None = None,
-    fit_lo_g: float = 0.05,
-    fit_hi_g: float = 0.4,
-    past_limit: float = 0.99,
-) -> Result:
+def circle(profile=None, dt: float = 1e-3, speed: float = 22.2, direction: str = "left",
+           rate: float = 1.0, duration: float = 150.0, gear: int | None = None,
+           fit_lo_g: float = 0.05, fit_hi_g: float = 0.4, past_limit: float = 0.99) -> Result:
     """ISO 4138 steady-state circular driving, constant-speed method with a slow steering ramp.
 
     Speed ``speed`` [m/s] held by a PI throttle on vx in a fixed gear (``gear_for_speed``); the
@@ -463,9 +432,8 @@ def circle(
         "roll_gradient_deg_per_g": m["roll"][0],
         "sideslip_gradient_deg_per_g": m["beta"][0],
         "max_ay_g": float(np.max(np.abs(ys[:, L.Y_AY])) / gravity),
-        "steer_at_max_ay_deg": float(
-            math.degrees(abs(ys[int(np.argmax(np.abs(ys[:, L.Y_AY]))), L.Y_STEER_SW]))
-        ),
+        "steer_at_max_ay_deg": float(math.degrees(abs(ys[int(np.argmax(np.abs(ys[:, L.Y_AY]))),
+                                                        L.Y_STEER_SW]))),
         "speed_error_max_ms": float(np.max(np.abs(ys[:, L.Y_VX] - speed))),
         "duration_s": float(t[-1]),
         "fit_points": int(m["n"]),
@@ -478,14 +446,8 @@ def circle(
     return Result(t, ys, us, _rnd(metrics))
 
 
-def circle_analysis(
-    ys: np.ndarray,
-    steering_ratio: float,
-    wheelbase: float,
-    gravity: float = 9.81,
-    lo_g: float = 0.05,
-    hi_g: float = 0.4,
-) -> dict:
+def circle_analysis(ys: np.ndarray, steering_ratio: float, wheelbase: float, gravity: float = 9.81,
+                    lo_g: float = 0.05, hi_g: float = 0.4) -> dict:
     """Fits of a circle run over lo_g <= |a_y| <= hi_g, x = a_y [g].
 
     Returns the curves (ay_g, understeer_deg = steer_sw / SR - L r / v_x, steer_deg, roll_deg,
@@ -498,19 +460,10 @@ def circle_analysis(
     sw = ys[:, L.Y_STEER_SW]
     us_deg = np.degrees(sw / sr - wb * ys[:, L.Y_WZ] / vx)
     beta = np.degrees(np.arctan2(ys[:, L.Y_VY], vx))
-    out = {
-        "ay_g": ay_g,
-        "understeer_deg": us_deg,
-        "steer_deg": np.degrees(sw),
-        "roll_deg": np.degrees(ys[:, L.Y_ROLL]),
-        "beta_deg": beta,
-    }
-    for key, y in (
-        ("understeer", us_deg),
-        ("steer", np.degrees(sw)),
-        ("roll", np.degrees(ys[:, L.Y_ROLL])),
-        ("beta", beta),
-    ):
+    out = {"ay_g": ay_g, "understeer_deg": us_deg, "steer_deg": np.degrees(sw),
+           "roll_deg": np.degrees(ys[:, L.Y_ROLL]), "beta_deg": beta}
+    for key, y in (("understeer", us_deg), ("steer", np.degrees(sw)), ("roll", np.degrees(ys[:, L.Y_ROLL])),
+                   ("beta", beta)):
         a, b, npts = _fit(ay_g, y, lo_g, hi_g)
         out[key] = (a, b)
         out["n"] = npts
@@ -530,16 +483,9 @@ def _step_response(t: np.ndarray, y: np.ndarray, t50: float, steady: float) -> t
     return t90 - t50, over, float(t[ipk] - t50)
 
 
-def step_steer(
-    profile=None,
-    dt: float = 1e-3,
-    speed: float = 22.2,
-    angle: float = 33.0,
-    ramp_s: float = 0.15,
-    t_step: float = 1.0,
-    duration: float = 6.0,
-    gear: int | None = None,
-) -> Result:
+def step_steer(profile=None, dt: float = 1e-3, speed: float = 22.2, angle: float = 33.0,
+               ramp_s: float = 0.15, t_step: float = 1.0, duration: float = 6.0,
+               gear: int | None = None) -> Result:
     """ISO 7401 step steer: steering-wheel angle ``angle`` deg (positive left) reached in ``ramp_s``.
 
     The commanded angle is a linear ramp from ``t_step`` to ``t_step + ramp_s``; each step's input is
@@ -616,24 +562,13 @@ def _sweep_command(tau: np.ndarray, a: float, f0: float, f1: float, duration: fl
     tc = np.clip(tau, 0.0, duration)
     phase = 2.0 * math.pi * (f0 * tc + 0.5 * (f1 - f0) * tc * tc / duration)
     freq = f0 + (f1 - f0) * tc / duration
-    return (
-        np.where(inside, a * np.sin(phase), 0.0),
-        np.where(inside, a * 2.0 * math.pi * freq * np.cos(phase), 0.0),
-    )
+    return (np.where(inside, a * np.sin(phase), 0.0),
+            np.where(inside, a * 2.0 * math.pi * freq * np.cos(phase), 0.0))
 
 
-def sine_sweep(
-    profile=None,
-    dt: float = 1e-3,
-    speed: float = 22.2,
-    angle: float = 20.0,
-    f0: float = 0.2,
-    f1: float = 3.0,
-    duration: float = 40.0,
-    t_lead: float = 1.0,
-    t_tail: float = 3.0,
-    gear: int | None = None,
-) -> Result:
+def sine_sweep(profile=None, dt: float = 1e-3, speed: float = 22.2, angle: float = 20.0, f0: float = 0.2,
+               f1: float = 3.0, duration: float = 40.0, t_lead: float = 1.0, t_tail: float = 3.0,
+               gear: int | None = None) -> Result:
     """Steering-wheel sine sweep, amplitude ``angle`` deg, frequency linear from f0 to f1 over ``duration``.
 
     steer_sw_rate is the analytic derivative. Speed held by the PI throttle. Gains and phases of the
@@ -673,21 +608,14 @@ def sine_sweep(
 # standstill and replay
 
 
-def standstill(
-    profile=None,
-    dt: float = 1e-3,
-    slope: float = 12.0,
-    steer: float = 180.0,
-    pressure: float = 3000.0,
-    duration: float = 60.0,
-) -> Result:
+def standstill(profile=None, dt: float = 1e-3, slope: float = 12.0, steer: float = 180.0,
+               pressure: float = 3000.0, duration: float = 60.0) -> Result:
     """Parked on a ``slope`` percent grade (uphill ahead), brake held at ``pressure`` kPa, neutral,
     steering wheel at ``steer`` deg, for ``duration`` s. Displacement counts from t = 1 s."""
     sim = _sim(profile, dt)
     grade = math.atan(slope / 100.0)
-    sim.set_inputs(
-        steer_sw=math.radians(steer), steer_sw_rate=0.0, brake_kpa=pressure, gear=0, clutch=0.0, throttle=0.0
-    )
+    sim.set_inputs(steer_sw=math.radians(steer), steer_sw_rate=0.0, brake_kpa=pressure, gear=0, clutch=0.0,
+                   throttle=0.0)
     sim.reset(speed=0.0, gear=0, slope=grade)
     n = int(round(duration / dt))
     us = sim.input_array(n)
@@ -803,9 +731,8 @@ def signal_table(res: Result) -> np.ndarray:
     return np.column_stack([res.t, res.ys, *extra])
 
 
-def write_outputs(
-    out_dir, name: str, res: Result, meta: dict, plots: bool = True, csv_every: int = 1
-) -> list[Path]:
+def write_outputs(out_dir, name: str, res: Result, meta: dict, plots: bool = True,
+                  csv_every: int = 1) -> list[Path]:
     """signals.csv (every ``csv_every``-th sample), metrics.json and (``plots``) the PNG plots in
     out_dir; returns the paths written. ``meta`` (manoeuvre, profile, profile_hash, dt, ...) goes
     into metrics.json and the plot titles."""
@@ -830,24 +757,10 @@ def _json_ready(d: dict) -> dict:
 
 
 def _unit(key: str) -> str:
-    for suffix, unit in (
-        ("_deg_per_g", "deg/g"),
-        ("_ms2_per_deg", "m/s^2/deg"),
-        ("_kmh", "km/h"),
-        ("_ms2", "m/s^2"),
-        ("_ms", "m/s"),
-        ("_deg_s", "deg/s"),
-        ("_deg", "deg"),
-        ("_1_s", "1/s"),
-        ("_pct", "%"),
-        ("_nm", "N m"),
-        ("_kpa", "kPa"),
-        ("_hz", "Hz"),
-        ("_rpm", "rpm"),
-        ("_s", "s"),
-        ("_m", "m"),
-        ("_g", "g"),
-    ):
+    for suffix, unit in (("_deg_per_g", "deg/g"), ("_ms2_per_deg", "m/s^2/deg"), ("_kmh", "km/h"),
+                         ("_ms2", "m/s^2"), ("_ms", "m/s"), ("_deg_s", "deg/s"), ("_deg", "deg"),
+                         ("_1_s", "1/s"), ("_pct", "%"), ("_nm", "N m"), ("_kpa", "kPa"), ("_hz", "Hz"),
+                         ("_rpm", "rpm"), ("_s", "s"), ("_m", "m"), ("_g", "g")):
         if key.endswith(suffix):
             return unit
     if key.startswith("gain_yaw"):
@@ -936,14 +849,9 @@ def make_plots(out: Path, name: str, res: Result, meta: dict) -> list[Path]:
     fig, ax = plt.subplots(2, 2, figsize=(13, 8), sharex=True)
     ax = ax.ravel()
     labels = ("FL", "FR", "RL", "RR")
-    for j, (stem, ylab, scale) in enumerate(
-        (
-            ("fz", "vertical load [N]", 1.0),
-            ("fx", "longitudinal force [N]", 1.0),
-            ("fy", "lateral force [N]", 1.0),
-            ("slip", "slip [-]", 1.0),
-        )
-    ):
+    for j, (stem, ylab, scale) in enumerate((("fz", "vertical load [N]", 1.0),
+                                             ("fx", "longitudinal force [N]", 1.0),
+                                             ("fy", "lateral force [N]", 1.0), ("slip", "slip [-]", 1.0))):
         for i in range(4):
             if stem == "slip":
                 ax[j].plot(t, y[:, _Y[f"slip_x{i + 1}"]], lw=0.8, label=f"s_x {labels[i]}")
@@ -1036,11 +944,8 @@ def _plot_brake(plt, res, t, y, meta):
         ax[1].axhline(frac * v0, color="0.6", lw=0.8)
     ax[1].set_xlabel("distance from the brake application [m]")
     ax[1].set_ylabel("speed [km/h]")
-    ax[1].set_title(
-        f"stopping distance {res.metrics.get('stopping_distance_m', math.nan):.1f} m, "
-        f"MFDD {res.metrics.get('mfdd_ms2', math.nan):.2f} m/s²",
-        fontsize=10,
-    )
+    ax[1].set_title(f"stopping distance {res.metrics.get('stopping_distance_m', math.nan):.1f} m, "
+                    f"MFDD {res.metrics.get('mfdd_ms2', math.nan):.2f} m/s²", fontsize=10)
     ax[2].plot(t, -y[:, _Y["ax"]], label="deceleration")
     ax[2].set_xlabel("time [s]")
     ax[2].set_ylabel("deceleration [m/s²]")
@@ -1100,11 +1005,8 @@ def _plot_step(plt, res, t, y, meta):
     ax[1].axhline(r, color="0.5", lw=0.8, ls="--")
     ax[1].axhline(0.9 * r, color="0.7", lw=0.8, ls=":")
     ax[1].set_ylabel("yaw rate [deg/s]")
-    ax[1].set_title(
-        f"response time {res.metrics.get('yaw_rate_response_time_s', math.nan):.3f} s, "
-        f"overshoot {res.metrics.get('yaw_rate_overshoot_pct', math.nan):.1f} %",
-        fontsize=10,
-    )
+    ax[1].set_title(f"response time {res.metrics.get('yaw_rate_response_time_s', math.nan):.3f} s, "
+                    f"overshoot {res.metrics.get('yaw_rate_overshoot_pct', math.nan):.1f} %", fontsize=10)
     ax[2].plot(t, y[:, _Y["ay"]])
     a_ss = res.metrics.get("ay_steady_ms2", math.nan)
     ax[2].axhline(a_ss, color="0.5", lw=0.8, ls="--")
@@ -1194,88 +1096,51 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
         "  split-mu-brake braking at --pressure kPa (8000) from --speed (80 km/h), --low-side, --steering\n"
         "  sine-dwell     FMVSS 126 sine with dwell at --speed (80 km/h), --scale (6.5) or --angle deg\n"
     )
-    parser.add_argument(
-        "manoeuvre", choices=list(MANOEUVRES), metavar="MANOEUVRE", help=f"one of {', '.join(MANOEUVRES)}"
-    )
+    parser.add_argument("manoeuvre", choices=list(MANOEUVRES), metavar="MANOEUVRE",
+                        help=f"one of {', '.join(MANOEUVRES)}")
     parser.add_argument("file", nargs="?", help="input CSV (inputs only)")
     parser.add_argument("--profile", default="saab-9-3", help="profile name or .toml/.json path (saab-9-3)")
     parser.add_argument("--dt", type=float, default=1e-3, help="output step [s] (0.001)")
     parser.add_argument("--out", metavar="DIR", help="write signals.csv, metrics.json and PNG plots here")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON (nothing else)")
     parser.add_argument("--no-plots", action="store_true", help="with --out: skip the PNG plots")
-    parser.add_argument(
-        "--rerun",
-        metavar="FILE.rrd",
-        help="write the run for the Rerun viewer, in the layout of the live telemetry (docs/telemetry.md)",
-    )
-    parser.add_argument(
-        "--csv-every",
-        type=int,
-        default=None,
-        metavar="N",
-        help="with --out: write every N-th sample to signals.csv (default: 100 Hz, "
-        "i.e. round(0.01 / dt); 1 = every step)",
-    )
+    parser.add_argument("--rerun", metavar="FILE.rrd", help="write the run for the Rerun viewer, in the "
+                        "layout of the live telemetry (docs/telemetry.md)")
+    parser.add_argument("--csv-every", type=int, default=None, metavar="N",
+                        help="with --out: write every N-th sample to signals.csv (default: 100 Hz, "
+                             "i.e. round(0.01 / dt); 1 = every step)")
     sp = parser.add_mutually_exclusive_group()
-    sp.add_argument(
-        "--speed",
-        type=float,
-        help="speed [m/s] (brake/coast 27.78, top-speed 41.67, lateral 22.2, inputs: start speed 0)",
-    )
+    sp.add_argument("--speed", type=float,
+                    help="speed [m/s] (brake/coast 27.78, top-speed 41.67, lateral 22.2, inputs: "
+                    "start speed 0)")
     sp.add_argument("--speed-kmh", type=float, help="speed [km/h] instead of --speed")
     parser.add_argument("--pressure", type=float, help="brake pressure [kPa] (brake 17000, standstill 3000)")
-    parser.add_argument(
-        "--angle",
-        type=float,
-        help="steering-wheel angle [deg] (step-steer 33, sine-sweep 20 amplitude, standstill 180)",
-    )
+    parser.add_argument("--angle", type=float, help="steering-wheel angle [deg] (step-steer 33, sine-sweep "
+                        "20 amplitude, standstill 180)")
     parser.add_argument("--direction", choices=["left", "right"], help="circle: turn side (left)")
     parser.add_argument("--rate", type=float, help="circle: steering-wheel ramp rate [deg/s] (1.0)")
     parser.add_argument("--slope", type=float, help="standstill: road slope [percent] (12)")
-    parser.add_argument(
-        "--gear",
-        type=int,
-        choices=range(-1, 6),
-        metavar="G",
-        help="gear for the lateral manoeuvres (default by speed) or top-speed (5); inputs: start gear",
-    )
-    parser.add_argument(
-        "--duration",
-        type=float,
-        help="run time [s] (top-speed 120, coast 60, standstill "
-        "60, circle max 150, step-steer 6 after the step, sine-sweep 40)",
-    )
+    parser.add_argument("--gear", type=int, choices=range(-1, 6), metavar="G",
+                        help="gear for the lateral manoeuvres (default by speed) or top-speed (5); "
+                        "inputs: start gear")
+    parser.add_argument("--duration", type=float, help="run time [s] (top-speed 120, coast 60, standstill "
+                        "60, circle max 150, step-steer 6 after the step, sine-sweep 40)")
     parser.add_argument("--shift-rpm", type=float, help="accel: up-shift engine speed [rpm] (6000)")
-    parser.add_argument(
-        "--tire",
-        metavar="MODEL",
-        help="tyres: brush, magic-formula, similarity (fitted to "
-        "the profile's at the static loads), a .tir file or a profile",
-    )
-    parser.add_argument(
-        "--switch-tire-at",
-        action="append",
-        metavar="T:MODEL",
-        help="switch the tyres at T seconds during the run (repeatable)",
-    )
+    parser.add_argument("--tire", metavar="MODEL", help="tyres: brush, magic-formula, similarity (fitted to "
+                        "the profile's at the static loads), a .tir file or a profile")
+    parser.add_argument("--switch-tire-at", action="append", metavar="T:MODEL",
+                        help="switch the tyres at T seconds during the run (repeatable)")
     parser.add_argument("--radius", type=float, help="circle-radius: circle radius [m] (40)")
-    parser.add_argument(
-        "--preview", type=float, help="lane-change, circle-radius: the driver's look-ahead time [s] (0.8)"
-    )
-    parser.add_argument(
-        "--search", action="store_true", help="lane-change: also find the highest speed passed"
-    )
-    parser.add_argument(
-        "--low-side", choices=["left", "right"], help="split-mu-brake: low-friction side (right)"
-    )
-    parser.add_argument(
-        "--steering",
-        choices=["fixed", "driver"],
-        help="split-mu-brake: steering held straight (fixed) or the path follower (driver)",
-    )
-    parser.add_argument(
-        "--scale", type=float, help="sine-dwell: amplitude in multiples of the 0.3 g angle (6.5)"
-    )
+    parser.add_argument("--preview", type=float,
+                        help="lane-change, circle-radius: the driver's look-ahead time [s] (0.8)")
+    parser.add_argument("--search", action="store_true",
+                        help="lane-change: also find the highest speed passed")
+    parser.add_argument("--low-side", choices=["left", "right"],
+                        help="split-mu-brake: low-friction side (right)")
+    parser.add_argument("--steering", choices=["fixed", "driver"],
+                        help="split-mu-brake: steering held straight (fixed) or the path follower (driver)")
+    parser.add_argument("--scale", type=float,
+                        help="sine-dwell: amplitude in multiples of the 0.3 g angle (6.5)")
 
 
 ALLOWED_OPTIONS = {  # which command-line options each manoeuvre takes (service/validation.py adds its own)
@@ -1294,11 +1159,8 @@ ALLOWED_OPTIONS = {  # which command-line options each manoeuvre takes (service/
 def _options(args) -> tuple[dict, list[str]]:
     """Keyword options of the manoeuvre function from the parsed arguments (only those given)."""
     name = args.manoeuvre
-    speed = (
-        args.speed
-        if args.speed is not None
-        else (args.speed_kmh / KMH if getattr(args, "speed_kmh", None) is not None else None)
-    )
+    speed = args.speed if args.speed is not None else (
+        args.speed_kmh / KMH if getattr(args, "speed_kmh", None) is not None else None)
     allowed = ALLOWED_OPTIONS[name]
     given = {
         "speed": speed,
@@ -1376,24 +1238,12 @@ def main_simulate(args) -> int:
     finally:
         globals()["SIMULATION_FACTORY"] = Simulation
     options = {k: (str(v) if k == "file" else v) for k, v in opts.items()}
-    meta = {
-        "manoeuvre": name,
-        "profile": prof.name,
-        "profile_hash": prof.profile_hash(),
-        "dt": float(args.dt),
-        "options": options,
-        **tyre_meta,
-    }
+    meta = {"manoeuvre": name, "profile": prof.name, "profile_hash": prof.profile_hash(),
+            "dt": float(args.dt), "options": options, **tyre_meta}
     if args.out:
         try:
-            paths = write_outputs(
-                args.out,
-                name,
-                res,
-                meta,
-                plots=not args.no_plots,
-                csv_every=args.csv_every or max(1, round(0.01 / float(args.dt))),
-            )
+            paths = write_outputs(args.out, name, res, meta, plots=not args.no_plots,
+                                  csv_every=args.csv_every or max(1, round(0.01 / float(args.dt))))
         except OSError as e:
             print(f"vdm simulate {name}: cannot write {args.out}: {e}", file=sys.stderr)
             return 1

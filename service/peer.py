@@ -154,16 +154,8 @@ class _Ref:
         return v0 + slope * (t - t0), slope
 
 
-def run_peer(
-    res,
-    vehicle_id: int = 2,
-    dt: float = 1e-3,
-    profile=None,
-    steering_ratio: float | None = None,
-    kp: float = 2.0,
-    ki: float = 1.0,
-    k_steer: float = 50.0,
-) -> dict[str, np.ndarray]:
+def run_peer(res, vehicle_id: int = 2, dt: float = 1e-3, profile=None, steering_ratio: float | None = None,
+             kp: float = 2.0, ki: float = 1.0, k_steer: float = 50.0) -> dict[str, np.ndarray]:
     """Drive the CommonRoad MB model of ``vehicle_id`` like our model in ``res`` (a ``Result``).
 
     The peer follows our nominal front road-wheel angle (``steer_sw`` / steering ratio) and our
@@ -302,35 +294,13 @@ def _arb_diameter(stiffness: float, shear_modulus: float, length: float, lever: 
 # Left out on purpose: p_hy1 and p_vy1, which the commonroad tyre applies only as sign(camber) *
 # (...) (no counterpart in PAC2002, zero at zero camber; our model has no camber).
 TIRE_NAMES = {
-    "p_cx1": "PCX1",
-    "p_dx1": "PDX1",
-    "p_dx3": "PDX3",
-    "p_ex1": "PEX1",
-    "p_kx1": "PKX1",
-    "p_hx1": "PHX1",
-    "p_vx1": "PVX1",
-    "r_bx1": "RBX1",
-    "r_bx2": "RBX2",
-    "r_cx1": "RCX1",
-    "r_ex1": "REX1",
-    "r_hx1": "RHX1",
-    "p_cy1": "PCY1",
-    "p_dy1": "PDY1",
-    "p_dy3": "PDY3",
-    "p_ey1": "PEY1",
-    "p_hy3": "PHY3",
-    "p_vy3": "PVY3",
-    "r_by1": "RBY1",
-    "r_by2": "RBY2",
-    "r_by3": "RBY3",
-    "r_cy1": "RCY1",
-    "r_ey1": "REY1",
-    "r_hy1": "RHY1",
-    "r_vy1": "RVY1",
-    "r_vy3": "RVY3",
-    "r_vy4": "RVY4",
-    "r_vy5": "RVY5",
-    "r_vy6": "RVY6",
+    "p_cx1": "PCX1", "p_dx1": "PDX1", "p_dx3": "PDX3", "p_ex1": "PEX1", "p_kx1": "PKX1",
+    "p_hx1": "PHX1", "p_vx1": "PVX1", "r_bx1": "RBX1", "r_bx2": "RBX2", "r_cx1": "RCX1",
+    "r_ex1": "REX1", "r_hx1": "RHX1",
+    "p_cy1": "PCY1", "p_dy1": "PDY1", "p_dy3": "PDY3", "p_ey1": "PEY1",
+    "p_hy3": "PHY3", "p_vy3": "PVY3", "r_by1": "RBY1", "r_by2": "RBY2", "r_by3": "RBY3",
+    "r_cy1": "RCY1", "r_ey1": "REY1", "r_hy1": "RHY1", "r_vy1": "RVY1", "r_vy3": "RVY3",
+    "r_vy4": "RVY4", "r_vy5": "RVY5", "r_vy6": "RVY6",
 }
 # The commonroad cornering stiffness is linear in the load, K_y = p_ky1 F_z; PAC2002's is
 # PKY1 F_z0 sin(2 atan(F_z / (PKY2 F_z0))) ~ 2 PKY1 / PKY2 F_z for F_z << PKY2 F_z0. With PKY2 = 50
@@ -415,49 +385,24 @@ def profile_data(vehicle_id: int = 2) -> tuple[dict, dict[str, dict[str, str]]]:
         length, lever = getattr(sus, f"arb_length_{side}"), getattr(sus, f"arb_lever_{side}")
         d = _arb_diameter(-float(kts), sus.arb_shear_modulus, length, lever)
         ks = "K_tsf" if side == "front" else "K_tsr"
-        put(
-            "suspension",
-            f"arb_diameter_{side}",
-            _r(d),
+        put("suspension", f"arb_diameter_{side}", _r(d),
             f"from {ks} = {_r(kts)} N m/rad (the MB's auxiliary roll stiffness; negative stiffens in "
             "its equations): the bar of that roll stiffness, Saab length, lever and G"
-            + (" (zero: a 1 mm bar, 0.1 N m/rad)" if kts >= 0 else ""),
-        )
+            + (" (zero: a 1 mm bar, 0.1 N m/rad)" if kts >= 0 else ""))
         put("suspension", f"arb_length_{side}", length, "Saab 9-3")
         put("suspension", f"arb_lever_{side}", lever, "Saab 9-3")
     put("suspension", "arb_shear_modulus", sus.arb_shear_modulus, "Saab 9-3")
     put("suspension", "pitch_axis_depth", sus.pitch_axis_depth, "Saab 9-3 (no counterpart)")
 
     st = saab.steering
-    put(
-        "steering",
-        "steering_ratio",
-        st.steering_ratio,
+    put("steering", "steering_ratio", st.steering_ratio,
         "not in the commonroad file: the Saab's 15.9 (choice; the same steering-wheel input gives the "
-        "same road-wheel angle as on the Saab)",
-    )
-    for f in (
-        "toe_front",
-        "toe_rear",
-        "compliance_fy_front",
-        "compliance_fy_rear",
-        "compliance_mz_front",
-        "compliance_mz_rear",
-        "roll_steer_front",
-        "roll_steer_rear",
-    ):
+        "same road-wheel angle as on the Saab)")
+    for f in ("toe_front", "toe_rear", "compliance_fy_front", "compliance_fy_rear", "compliance_mz_front",
+              "compliance_mz_rear", "roll_steer_front", "roll_steer_rear"):
         put("steering", f, 0.0, "0: the MB model has no toe, compliance steer or roll steer")
-    for f in (
-        "servo_assist",
-        "steering_arm",
-        "pinion_radius",
-        "column_lead",
-        "column_filter",
-        "stw_damping",
-        "stw_friction",
-        "stw_friction_rate",
-        "rear_steer_ratio",
-    ):
+    for f in ("servo_assist", "steering_arm", "pinion_radius", "column_lead", "column_filter",
+              "stw_damping", "stw_friction", "stw_friction_rate", "rear_steer_ratio"):
         put("steering", f, getattr(st, f), "Saab 9-3")
 
     for f, v in saab.driveline.model_dump().items():
@@ -488,11 +433,8 @@ def _toml_value(v) -> str:
 def write_profile(vehicle_id: int = 2, path: str | Path | None = None) -> Path:
     """Write ``profiles/<PEER_PROFILES[id]>.toml`` (or ``path``) from ``profile_data``."""
     data, notes = profile_data(vehicle_id)
-    path = (
-        Path(path)
-        if path is not None
-        else Path(__file__).resolve().parent.parent / "profiles" / (data["name"] + ".toml")
-    )
+    path = Path(path) if path is not None else Path(__file__).resolve().parent.parent / "profiles" / (
+        data["name"] + ".toml")
     p = peer_parameters(vehicle_id)
     lines = [
         f"# {PEER_VEHICLES[vehicle_id]}: vehicle {vehicle_id} of commonroad-vehicle-models {_version()}",
@@ -521,14 +463,8 @@ def write_profile(vehicle_id: int = 2, path: str | Path | None = None) -> Path:
         lines += ["", f"[{sec}]"]
         if sec == "tire":
             t = data["tire"]
-            for k in (
-                "model",
-                "version",
-                "tyre_side",
-                "combined_slip",
-                "relaxation_length_x",
-                "relaxation_length_y",
-            ):
+            for k in ("model", "version", "tyre_side", "combined_slip", "relaxation_length_x",
+                      "relaxation_length_y"):
                 note = notes["tire"].get(k)
                 lines.append(f"{k} = {_toml_value(t[k])}" + (f"  # {note}" if note else ""))
             lines.append("# " + notes["tire"]["coefficients"])

@@ -69,37 +69,13 @@ UNITS: dict[str, tuple[str, float]] = {
     "-": ("count", 1.0),
 }
 UNIT_ALIASES = {
-    "sec": "s",
-    "degree": "deg",
-    "degrees": "deg",
-    "radian": "rad",
-    "radians": "rad",
-    "degs": "deg/s",
-    "deg_s": "deg/s",
-    "dps": "deg/s",
-    "°/s": "deg/s",
-    "°": "deg",
-    "rads": "rad/s",
-    "rad_s": "rad/s",
-    "kmh": "km/h",
-    "kph": "km/h",
-    "km/hr": "km/h",
-    "mps": "m/s",
-    "m/s2": "m/s^2",
-    "ms2": "m/s^2",
-    "mps2": "m/s^2",
-    "m/s²": "m/s^2",
-    "1": "-",
-    "": "-",
+    "sec": "s", "degree": "deg", "degrees": "deg", "radian": "rad", "radians": "rad",
+    "degs": "deg/s", "deg_s": "deg/s", "dps": "deg/s", "°/s": "deg/s", "°": "deg",
+    "rads": "rad/s", "rad_s": "rad/s", "kmh": "km/h", "kph": "km/h", "km/hr": "km/h", "mps": "m/s",
+    "m/s2": "m/s^2", "ms2": "m/s^2", "mps2": "m/s^2", "m/s²": "m/s^2", "1": "-", "": "-",
 }
-SI_UNIT = {
-    "time": "s",
-    "angle": "rad",
-    "rate": "rad/s",
-    "speed": "m/s",
-    "acceleration": "m/s^2",
-    "count": "-",
-}
+SI_UNIT = {"time": "s", "angle": "rad", "rate": "rad/s", "speed": "m/s", "acceleration": "m/s^2",
+           "count": "-"}
 
 
 class Signal(NamedTuple):
@@ -123,24 +99,11 @@ SIGNALS: dict[str, Signal] = {
     "beta": Signal("angle", "body slip angle atan(v_y / v_x), positive left", False),
 }
 # measured signal -> model output (beta: atan2(vy, vx)); compared in this order
-MODEL_OUTPUT = {
-    "speed": "speed",
-    "ax": "ax",
-    "ay": "ay",
-    "yaw_rate": "wz",
-    "roll_rate": "wx",
-    "pitch_rate": "wy",
-    "roll": "roll",
-    "pitch": "pitch",
-    "beta": "beta",
-}
+MODEL_OUTPUT = {"speed": "speed", "ax": "ax", "ay": "ay", "yaw_rate": "wz", "roll_rate": "wx",
+                "pitch_rate": "wy", "roll": "roll", "pitch": "pitch", "beta": "beta"}
 # quantity -> (metric suffix, factor from SI, plot unit)
-REPORT = {
-    "speed": ("ms", 1.0, "m/s"),
-    "acceleration": ("ms2", 1.0, "m/s²"),
-    "rate": ("deg_s", 180.0 / math.pi, "deg/s"),
-    "angle": ("deg", 180.0 / math.pi, "deg"),
-}
+REPORT = {"speed": ("ms", 1.0, "m/s"), "acceleration": ("ms2", 1.0, "m/s²"),
+          "rate": ("deg_s", 180.0 / math.pi, "deg/s"), "angle": ("deg", 180.0 / math.pi, "deg")}
 STEER_LIMIT = 6.0  # [rad] the model's steering-wheel range (layout.U_STEER_SW)
 
 # presets: signal -> candidate column names, unit; si matches the names exactly, the others ignoring
@@ -205,26 +168,20 @@ def _channel(signal: str, spec, where: str) -> Channel:
     if isinstance(spec, dict):
         extra = set(spec) - {"column", "unit", "scale"}
         if extra or "column" not in spec:
-            raise ValueError(
-                f"{where}: {signal} needs {{column, unit, scale}} (unit and scale optional)"
-                + (f", not {', '.join(sorted(extra))}" if extra else "")
-            )
+            raise ValueError(f"{where}: {signal} needs {{column, unit, scale}} (unit and scale optional)"
+                             + (f", not {', '.join(sorted(extra))}" if extra else ""))
         column = spec["column"]
         unit = spec.get("unit", SI_UNIT[SIGNALS[signal].quantity])
         scale = spec.get("scale", 1.0)
-        if (
-            isinstance(scale, bool)
-            or not isinstance(scale, int | float)
-            or not math.isfinite(scale)
-            or scale == 0
-        ):
+        if isinstance(scale, bool) or not isinstance(scale, int | float) or not math.isfinite(scale) \
+                or scale == 0:
             raise ValueError(f"{where}: {signal}: scale must be a non-zero finite number, not {scale!r}")
     elif isinstance(spec, str):
         column, sep, unit = spec.rpartition(":")
         if not sep:
             column, unit = spec, SI_UNIT[SIGNALS[signal].quantity]
     else:
-        raise ValueError(f'{where}: {signal}: expected "COLUMN[:UNIT]" or a table, not {spec!r}')
+        raise ValueError(f"{where}: {signal}: expected \"COLUMN[:UNIT]\" or a table, not {spec!r}")
     if not isinstance(column, str) or not column.strip():
         raise ValueError(f"{where}: {signal}: empty column name")
     unit = _unit(unit, f"{where}: {signal}")
@@ -259,9 +216,8 @@ def load_mapping(path) -> tuple[dict[str, Channel], str | None]:
         else:
             data = json.loads(text)
     except ValueError as e:
-        raise ValueError(
-            f"{path}: not valid {'TOML' if path.suffix.lower() == '.toml' else 'JSON'}: {e}"
-        ) from None
+        raise ValueError(f"{path}: not valid {'TOML' if path.suffix.lower() == '.toml' else 'JSON'}: {e}") \
+            from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: the mapping must be a table of signals")
     data = dict(data)
@@ -363,9 +319,8 @@ def _resolve(header, preset: str, mapping: dict[str, Channel], path, layout: str
     for sig, ch in mapping.items():
         i = _find(header, ch.column)
         if i is None:
-            raise ValueError(
-                f"{path}: column {ch.column!r} (mapped to {sig}) not found; columns are {cols_txt}"
-            )
+            raise ValueError(f"{path}: column {ch.column!r} (mapped to {sig}) not found; "
+                             f"columns are {cols_txt}")
         out[sig] = (i, ch)
     for sig, (names, unit) in PRESETS[preset].items():
         if sig in out:
@@ -381,8 +336,7 @@ def _resolve(header, preset: str, mapping: dict[str, Channel], path, layout: str
         if spec.required and sig not in out:
             raise ValueError(
                 f"{path}: missing required column for {sig} ({spec.doc}, {SI_UNIT[spec.quantity]}); "
-                f"map one with --map {sig}=COLUMN:UNIT (preset {preset}); columns are {cols_txt}"
-            )
+                f"map one with --map {sig}=COLUMN:UNIT (preset {preset}); columns are {cols_txt}")
     return out
 
 
@@ -410,16 +364,14 @@ def read_measured(path, mapping: dict[str, Channel] | None = None, preset: str |
         vals = np.empty(len(rows))
         for j, (no, cells) in enumerate(rows):
             if i >= len(cells):
-                raise ValueError(
-                    f"{path}: line {no}: {len(cells)} values, no value for column {ch.column!r} ({sig})"
-                )
+                raise ValueError(f"{path}: line {no}: {len(cells)} values, no value for column {ch.column!r}"
+                                 f" ({sig})")
             cell = cells[i]
             try:
                 v = float(cell)
             except ValueError:
-                raise ValueError(
-                    f"{path}: line {no}, column {ch.column!r} ({sig}): {cell!r} is not a number"
-                ) from None
+                raise ValueError(f"{path}: line {no}, column {ch.column!r} ({sig}): "
+                                 f"{cell!r} is not a number") from None
             if not math.isfinite(v):
                 raise ValueError(f"{path}: line {no}, column {ch.column!r} ({sig}): {cell!r} is not finite")
             vals[j] = v
@@ -472,25 +424,20 @@ def _validate(cols: dict, where, columns: dict | None = None, lines: list | None
     back = np.flatnonzero(np.diff(t) <= 0.0)
     if len(back):
         k = int(back[0]) + 1
-        raise ValueError(
-            f"{where}: {at(k)}, {name('t')}: time must increase strictly, t = {t[k]:g} s after {t[k - 1]:g} s"
-        )
+        raise ValueError(f"{where}: {at(k)}, {name('t')}: time must increase strictly, "
+                         f"t = {t[k]:g} s after {t[k - 1]:g} s")
     if "gear" in out:
         g = out["gear"]
         bad = np.flatnonzero((np.abs(g - np.round(g)) > 1e-6) | (g < -1) | (g > 5))
         if len(bad):
-            raise ValueError(
-                f"{where}: {at(int(bad[0]))}, {name('gear')}: gear {g[bad[0]]:g} is not one of "
-                "-1 (reverse), 0 (neutral), 1..5"
-            )
+            raise ValueError(f"{where}: {at(int(bad[0]))}, {name('gear')}: gear {g[bad[0]]:g} is not one of "
+                             "-1 (reverse), 0 (neutral), 1..5")
     sw = out["steer_sw"]
     bad = np.flatnonzero(np.abs(sw) > STEER_LIMIT)
     if len(bad):
-        raise ValueError(
-            f"{where}: {at(int(bad[0]))}, {name('steer_sw')}: steering-wheel angle "
-            f"{sw[bad[0]]:g} rad is outside the model's +-{STEER_LIMIT:g} rad "
-            "(is the unit right?)"
-        )
+        raise ValueError(f"{where}: {at(int(bad[0]))}, {name('steer_sw')}: steering-wheel angle "
+                         f"{sw[bad[0]]:g} rad is outside the model's +-{STEER_LIMIT:g} rad "
+                         "(is the unit right?)")
     return out
 
 
@@ -525,11 +472,8 @@ def model_signal(ys: np.ndarray, signal: str) -> np.ndarray:
 def comparison(t: np.ndarray, ys: np.ndarray, cols: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """signal -> (measured interpolated to t, model), SI, for every measured signal present."""
     tc = np.asarray(cols["t"], dtype=float)
-    return {
-        sig: (np.interp(t, tc, np.asarray(cols[sig], dtype=float)), model_signal(ys, sig))
-        for sig in MODEL_OUTPUT
-        if sig in cols
-    }
+    return {sig: (np.interp(t, tc, np.asarray(cols[sig], dtype=float)), model_signal(ys, sig))
+            for sig in MODEL_OUTPUT if sig in cols}
 
 
 def error_metrics(comp: dict) -> dict:
@@ -547,21 +491,10 @@ def error_metrics(comp: dict) -> dict:
     return m
 
 
-def replay(
-    cols_or_path,
-    profile=None,
-    dt: float = 1e-3,
-    tire=None,
-    mapping: dict | None = None,
-    preset: str | None = None,
-    control_dt: float = 0.005,
-    speed_filter_s: float = 0.1,
-    auto_gear: bool = False,
-    kp: float = 2.0,
-    ki: float = 1.0,
-    kd: float = 0.02,
-    speed_pid=None,
-) -> Result:
+def replay(cols_or_path, profile=None, dt: float = 1e-3, tire=None, mapping: dict | None = None,
+           preset: str | None = None, control_dt: float = 0.005, speed_filter_s: float = 0.1,
+           auto_gear: bool = False, kp: float = 2.0, ki: float = 1.0, kd: float = 0.02,
+           speed_pid=None) -> Result:
     """Replay a measured run (module docstring); returns ``Result(t, ys, us, metrics)``.
 
     cols_or_path: a file (read with ``read_measured(path, mapping, preset)``), a ``Measured`` or a
@@ -607,14 +540,8 @@ def replay(
     else:
         g_at = None
         g0 = gear_for_speed(sim.p, float(v_meas[0]))
-    sim.set_inputs(
-        steer_sw=float(sw[0]),
-        steer_sw_rate=0.0,
-        clutch=0.0,
-        brake_kpa=0.0,
-        gear=g0,
-        throttle=road_load_throttle(sim.p, float(v_meas[0]), g0),
-    )
+    sim.set_inputs(steer_sw=float(sw[0]), steer_sw_rate=0.0, clutch=0.0, brake_kpa=0.0, gear=g0,
+                   throttle=road_load_throttle(sim.p, float(v_meas[0]), g0))
     sim.reset(speed=float(v_meas[0]), gear=g0)
     pid = speed_pid if speed_pid is not None else SpeedPID(sim.p, kp=kp, ki=ki, kd=kd)
     loop = ClosedLoop(sim, control_dt, pid)
@@ -646,18 +573,9 @@ def replay(
 # ---------------------------------------------------------------------------------------------------
 # output files and plots
 
-LABELS = {
-    "speed": "speed",
-    "ax": "longitudinal acceleration a_x",
-    "ay": "lateral acceleration a_y",
-    "yaw_rate": "yaw rate",
-    "roll_rate": "roll rate",
-    "pitch_rate": "pitch rate",
-    "roll": "roll angle",
-    "pitch": "pitch angle",
-    "beta": "body slip angle β",
-    "steer_sw": "steering-wheel angle",
-}
+LABELS = {"speed": "speed", "ax": "longitudinal acceleration a_x", "ay": "lateral acceleration a_y",
+          "yaw_rate": "yaw rate", "roll_rate": "roll rate", "pitch_rate": "pitch rate", "roll": "roll angle",
+          "pitch": "pitch angle", "beta": "body slip angle β", "steer_sw": "steering-wheel angle"}
 
 
 def write_comparison(path: Path, res: Result, cols: dict, every: int = 1) -> Path:
@@ -725,9 +643,8 @@ def make_replay_plots(out: Path, res: Result, cols: dict, meta: dict) -> list[Pa
     return paths
 
 
-def write_replay_outputs(
-    out_dir, res: Result, cols: dict, meta: dict, plots: bool = True, csv_every: int = 1
-) -> list[Path]:
+def write_replay_outputs(out_dir, res: Result, cols: dict, meta: dict, plots: bool = True,
+                         csv_every: int = 1) -> list[Path]:
     """signals.csv, metrics.json (and overview.png, wheels.png) as ``write_outputs``, plus
     comparison.csv and the replay_<signal>.png plots."""
     out = Path(out_dir)
@@ -748,8 +665,7 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "Replay a measured run (thesis 9.2): steer with the measured steering-wheel angle, follow the "
         "measured speed with PID throttle and brake in the measured gear, and compare the model's "
-        "signals with the measured ones (RMS, peak, correlation)."
-    )
+        "signals with the measured ones (RMS, peak, correlation).")
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = (
         "signals (canonical names, SI units; t, steer_sw and speed are required):\n"
@@ -757,55 +673,32 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
         + f"units: {', '.join(UNITS)} (hhmmss: VBOX .vbo UTC time)\n"
         "example: vdm replay run.csv --map t=time_s --map steer_sw=StWhlAngle:deg "
         "--map speed=Velocity:km/h --map ay=LatAcc:g --out out/replay\n"
-        "see docs/replay.md"
-    )
+        "see docs/replay.md")
     parser.add_argument("file", help="the measured run: CSV with a header row (or a VBOX .vbo layout)")
-    parser.add_argument(
-        "--map",
-        action="append",
-        default=[],
-        metavar="SIGNAL=COLUMN[:UNIT]",
-        help="map a column to a signal, with its unit (default SI); repeatable",
-    )
+    parser.add_argument("--map", action="append", default=[], metavar="SIGNAL=COLUMN[:UNIT]",
+                        help="map a column to a signal, with its unit (default SI); repeatable")
     parser.add_argument("--mapping", metavar="FILE", help="a mapping file (.json or .toml, docs/replay.md)")
-    parser.add_argument(
-        "--preset",
-        choices=list(PRESETS),
-        default=None,
-        help="column names and units to start from: si (canonical names in SI, the "
-        "default) or vbox (Racelogic VBOX: time, velocity km/h, lat_acc g, ...)",
-    )
+    parser.add_argument("--preset", choices=list(PRESETS), default=None,
+                        help="column names and units to start from: si (canonical names in SI, the "
+                        "default) or vbox (Racelogic VBOX: time, velocity km/h, lat_acc g, ...)")
     parser.add_argument("--profile", default="saab-9-3", help="profile name or .toml/.json path (saab-9-3)")
-    parser.add_argument(
-        "--tire", metavar="MODEL", help="tyres: brush, magic-formula, similarity, a .tir file or a profile"
-    )
+    parser.add_argument("--tire", metavar="MODEL", help="tyres: brush, magic-formula, similarity, a .tir "
+                        "file or a profile")
     parser.add_argument("--dt", type=float, default=1e-3, help="model step [s] (0.001)")
     parser.add_argument("--control-dt", type=float, default=0.005, help="controller interval [s] (0.005)")
-    parser.add_argument(
-        "--speed-filter",
-        type=float,
-        default=0.1,
-        metavar="S",
-        help="moving-average length of the speed reference [s], applied twice (0.1; 0: off)",
-    )
+    parser.add_argument("--speed-filter", type=float, default=0.1, metavar="S",
+                        help="moving-average length of the speed reference [s], applied twice (0.1; 0: off)")
     parser.add_argument("--kp", type=float, default=2.0, help="speed PID: proportional gain [1/(m/s)] (2.0)")
     parser.add_argument("--ki", type=float, default=1.0, help="speed PID: integral gain [1/m] (1.0)")
     parser.add_argument("--kd", type=float, default=0.02, help="speed PID: derivative gain [s/m] (0.02)")
-    parser.add_argument(
-        "--auto-gear", action="store_true", help="shift automatically even if a gear is measured"
-    )
-    parser.add_argument(
-        "--out", metavar="DIR", help="write signals.csv, comparison.csv, metrics.json and PNGs here"
-    )
+    parser.add_argument("--auto-gear", action="store_true",
+                        help="shift automatically even if a gear is measured")
+    parser.add_argument("--out", metavar="DIR",
+                        help="write signals.csv, comparison.csv, metrics.json and PNGs here")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON (nothing else)")
     parser.add_argument("--no-plots", action="store_true", help="with --out: skip the PNG plots")
-    parser.add_argument(
-        "--csv-every",
-        type=int,
-        default=None,
-        metavar="N",
-        help="with --out: every N-th sample in the CSVs (default: 100 Hz)",
-    )
+    parser.add_argument("--csv-every", type=int, default=None, metavar="N",
+                        help="with --out: every N-th sample in the CSVs (default: 100 Hz)")
 
 
 def main_replay(args) -> int:
@@ -828,46 +721,25 @@ def main_replay(args) -> int:
         print(f"vdm replay: {e}", file=sys.stderr)
         return 1
     try:
-        res = replay(
-            measured,
-            prof,
-            args.dt,
-            tire=args.tire,
-            control_dt=args.control_dt,
-            speed_filter_s=args.speed_filter,
-            auto_gear=args.auto_gear,
-            kp=args.kp,
-            ki=args.ki,
-            kd=args.kd,
-        )
+        res = replay(measured, prof, args.dt, tire=args.tire, control_dt=args.control_dt,
+                     speed_filter_s=args.speed_filter, auto_gear=args.auto_gear, kp=args.kp, ki=args.ki,
+                     kd=args.kd)
     except ValueError as e:
         print(f"vdm replay: {e}", file=sys.stderr)
         return 2
     except SimulationError as e:
         print(f"vdm replay: simulation failed: {e}", file=sys.stderr)
         return 1
-    meta = {
-        "manoeuvre": "replay",
-        "file": str(args.file),
-        "profile": prof.name,
-        "profile_hash": prof.profile_hash(),
-        "dt": float(args.dt),
-        "preset": preset,
-        "columns": measured.sources,
-        "gear_mode": "measured" if ("gear" in measured.cols and not args.auto_gear) else "automatic",
-    }
+    meta = {"manoeuvre": "replay", "file": str(args.file), "profile": prof.name,
+            "profile_hash": prof.profile_hash(), "dt": float(args.dt), "preset": preset,
+            "columns": measured.sources,
+            "gear_mode": "measured" if ("gear" in measured.cols and not args.auto_gear) else "automatic"}
     if args.tire:
         meta["tire"] = args.tire
     if args.out:
         try:
-            paths = write_replay_outputs(
-                args.out,
-                res,
-                measured.cols,
-                meta,
-                plots=not args.no_plots,
-                csv_every=args.csv_every or max(1, round(0.01 / float(args.dt))),
-            )
+            paths = write_replay_outputs(args.out, res, measured.cols, meta, plots=not args.no_plots,
+                                         csv_every=args.csv_every or max(1, round(0.01 / float(args.dt))))
         except OSError as e:
             print(f"vdm replay: cannot write {args.out}: {e}", file=sys.stderr)
             return 1

@@ -51,20 +51,8 @@ def _telemetry_cmd(args) -> list[str] | None:
     record = None if args.record in (None, "off") else args.record
     if args.rerun == ["off"] and record is None:
         return None
-    cmd = [
-        sys.executable,
-        "-m",
-        "service.cli",
-        "telemetry",
-        "--rig",
-        args.rig,
-        "--connect",
-        args.endpoint,
-        "--listen",
-        "tcp/127.0.0.1:0",
-        "--rerun",
-        *args.rerun,
-    ]
+    cmd = [sys.executable, "-m", "service.cli", "telemetry", "--rig", args.rig, "--connect", args.endpoint,
+           "--listen", "tcp/127.0.0.1:0", "--rerun", *args.rerun]
     return cmd + (["--record", record] if record else [])
 
 
@@ -94,11 +82,8 @@ def main_serve(args) -> int:
     tel_cmd = _telemetry_cmd(args)
     if tel_cmd:
         children["telemetry"] = spawn(tel_cmd)
-        print(
-            f"vdm serve: telemetry (Rerun {' '.join(args.rerun)}, runs in {args.record}); viewer link and "
-            f"runs on vdm/@v1/{args.rig}/telemetry",
-            flush=True,
-        )
+        print(f"vdm serve: telemetry (Rerun {' '.join(args.rerun)}, runs in {args.record}); viewer link and "
+              f"runs on vdm/@v1/{args.rig}/telemetry", flush=True)
     print("vdm serve: try `uv run vdm listen --stats` in another shell; Ctrl-C stops everything", flush=True)
     stop = {"flag": False}
 

@@ -85,7 +85,9 @@ def _resolve_tire(profile: VehicleProfile, spec, axle: str):
         if current.model == text:
             return current
         fz_f, fz_r = static_wheel_loads(profile)
-        return equivalent_tire(current, text, fz_f if axle == "front" else fz_r, profile.chassis.wheel_radius)
+        return equivalent_tire(
+            current, text, fz_f if axle == "front" else fz_r, profile.chassis.wheel_radius
+        )
     if text.lower().endswith(".tir"):
         return MagicFormulaTire(tir_file=str(Path(text).resolve()))
     try:

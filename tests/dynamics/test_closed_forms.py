@@ -50,13 +50,8 @@ def brush(sx, sy, fz, mu=1.0):
 
 def test_profile_carries_appendix_a_values():
     # the brush tyre's values sit in both axles' tyre blocks (layout.TB_* / BR_*)
-    tyre = {
-        "thread_stiffness": L.BR_C,
-        "contact_length": L.BR_A,
-        "caster_offset": L.BR_DC,
-        "sliding_friction_ratio": L.BR_MUV,
-        "relaxation_length": L.TB_RLX_X,
-    }
+    tyre = {"thread_stiffness": L.BR_C, "contact_length": L.BR_A, "caster_offset": L.BR_DC,
+            "sliding_friction_ratio": L.BR_MUV, "relaxation_length": L.TB_RLX_X}
     for name, value in APPENDIX_A.items():
         if name in tyre:
             for base in (L.P_TIRE_F0, L.P_TIRE_R0):
@@ -163,7 +158,9 @@ def test_lateral_load_transfer_coefficients(steady_cornering):
     assert rel_f < 0.03, (
         f"front transfer {got_f[-1]:.1f} N vs closed form {exp_f[-1]:.1f} N (rel {rel_f:.4f})"
     )
-    assert rel_r < 0.03, f"rear transfer {got_r[-1]:.1f} N vs closed form {exp_r[-1]:.1f} N (rel {rel_r:.4f})"
+    assert rel_r < 0.03, (
+        f"rear transfer {got_r[-1]:.1f} N vs closed form {exp_r[-1]:.1f} N (rel {rel_r:.4f})"
+    )
 
 
 def test_vertical_load_conserved_in_cornering(steady_cornering):
@@ -194,12 +191,8 @@ def test_longitudinal_load_transfer_under_constant_deceleration(steady_braking):
     ax = sig(late, "ax")
     assert np.all(ax < -2.0), "constant deceleration expected"
     expected = -M * ax * A["cog_height"] / (2.0 * WB)  # per wheel, onto the front
-    for name, static, sgn in (
-        ("fz1", FZ_FRONT, 1),
-        ("fz2", FZ_FRONT, 1),
-        ("fz3", FZ_REAR, -1),
-        ("fz4", FZ_REAR, -1),
-    ):
+    for name, static, sgn in (("fz1", FZ_FRONT, 1), ("fz2", FZ_FRONT, 1), ("fz3", FZ_REAR, -1),
+                              ("fz4", FZ_REAR, -1)):
         got = sgn * (sig(late, name) - static)
         rel = np.abs(got / expected - 1.0).max()
         assert rel < 0.05, (
@@ -380,9 +373,8 @@ def test_straight_running_resistances_at_30_mps():
     v = 30.0  # the forces of the first step are evaluated at the start-of-step speed
     assert -drag == pytest.approx(359.0, rel=0.01), f"drag {drag:.2f} N"
     assert -roll == pytest.approx(281.5, rel=0.01), f"rolling resistance {roll:.2f} N"
-    assert -drag == pytest.approx(
-        0.5 * A["air_density"] * A["drag_coefficient"] * A["frontal_area"] * v * v, rel=1e-9
-    )
+    assert -drag == pytest.approx(0.5 * A["air_density"] * A["drag_coefficient"] * A["frontal_area"] * v * v,
+                                  rel=1e-9)
     assert -roll == pytest.approx(A["rolling_resistance"] * M * G, rel=1e-9)
     # reversing: the resistances oppose the motion (eq 3.7 corrected)
     sim = make_sim(dt, speed=-3.0, gear=0)

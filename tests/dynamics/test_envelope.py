@@ -95,16 +95,8 @@ def test_braked_on_grade_wheels_exactly_still(braked_on_grade):
 def test_braked_on_grade_is_steady(braked_on_grade):
     dt, ys = braked_on_grade
     late = ys[-steps(0.5, dt) :]
-    bounds = {
-        "vx": 1e-5,
-        "x": 1e-6,
-        "ax": 0.01,
-        "pitch": 1e-6,
-        "fx1": 0.005 * 589.0,
-        "fx3": 0.005 * 434.0,
-        "fz1": 1.0,
-        "tbrake1": 1.0,
-    }
+    bounds = {"vx": 1e-5, "x": 1e-6, "ax": 0.01, "pitch": 1e-6, "fx1": 0.005 * 589.0, "fx3": 0.005 * 434.0,
+              "fz1": 1.0, "tbrake1": 1.0}
     for name, bound in bounds.items():
         s = sig(late, name).std()
         assert s < bound, f"{name} not steady on the grade: std of the last 0.5 s {s:.3e} (bound {bound})"
@@ -145,13 +137,9 @@ def test_rev_limiter_first_gear(dt):
     assert rpm.min() > 6300.0, f"engine at {rpm.min():.1f} rpm, not at the limiter"
     assert rpm.std() < 20.0, f"engine speed chatters: std {rpm.std():.2f} rpm"
     assert np.all(sig(ys, "engine_rpm") < 6500.0)
-    assert_no_chatter(
-        last,
-        ("engine_rpm", "vx", "omega1", "fx1", "ax"),
-        dt,
-        {"engine_rpm": 0.01, "vx": 1e-6, "omega1": 1e-5, "fx1": 0.01, "ax": 1e-4},
-        what="rev limiter",
-    )
+    assert_no_chatter(last, ("engine_rpm", "vx", "omega1", "fx1", "ax"), dt,
+                      {"engine_rpm": 0.01, "vx": 1e-6, "omega1": 1e-5, "fx1": 0.01, "ax": 1e-4},
+                      what="rev limiter")
     kmh = sig(last, "vx").mean() * 3.6
     assert kmh == pytest.approx(58.6, rel=0.03), f"rev-limited speed in 1st {kmh:.2f} km/h"
 
@@ -195,13 +183,9 @@ def test_locked_wheel_at_30_mps(dt):
     ax = sig(ys, "ax")[k + 1 :]
     assert ax.max() < -4.0 and ax.min() > -8.0, f"ax range [{ax.min():.2f}, {ax.max():.2f}] m/s^2"
     assert np.abs(np.diff(ax)).max() < 0.1, f"ax jumps by {np.abs(np.diff(ax)).max():.3f} m/s^2 in a step"
-    assert_no_chatter(
-        ys[k + 1 :],
-        ("ax", "vx", "wz", "fx2", "fx3", "omega2", "omega3"),
-        dt,
-        {"ax": 1e-4, "vx": 1e-6, "wz": 1e-5, "fx2": 0.01, "fx3": 0.01, "omega2": 1e-5, "omega3": 1e-5},
-        what="locked wheel",
-    )
+    assert_no_chatter(ys[k + 1 :], ("ax", "vx", "wz", "fx2", "fx3", "omega2", "omega3"), dt,
+                      {"ax": 1e-4, "vx": 1e-6, "wz": 1e-5, "fx2": 0.01, "fx3": 0.01, "omega2": 1e-5,
+                       "omega3": 1e-5}, what="locked wheel")
     # the sliding wheel's force is bounded by friction
     f1 = np.hypot(sig(ys, "fx1"), sig(ys, "fy1"))[k:]
     assert np.all(f1 <= 0.2 * sig(ys, "fz1")[k:] * (1 + 1e-9))
@@ -217,24 +201,9 @@ def test_creep_in_first_gear(dt):
     assert_finite(ys, "creep")
     vx = sig(ys, "vx")
     assert vx.min() > 0.3 and vx.max() < 1.0, f"creep speed range [{vx.min():.3f}, {vx.max():.3f}] m/s"
-    assert_no_chatter(
-        ys,
-        ("vx", "ax", "omega1", "omega3", "fx1", "fx3", "engine_rpm", "pitch", "wz"),
-        dt,
-        {
-            "vx": 1e-7,
-            "ax": 1e-5,
-            "omega1": 1e-6,
-            "omega3": 1e-6,
-            "fx1": 1e-3,
-            "fx3": 1e-3,
-            "engine_rpm": 1e-6,
-            "pitch": 1e-9,
-            "wz": 1e-9,
-        },
-        f_max=0.5,
-        what="creep",
-    )
+    assert_no_chatter(ys, ("vx", "ax", "omega1", "omega3", "fx1", "fx3", "engine_rpm", "pitch", "wz"), dt,
+                      {"vx": 1e-7, "ax": 1e-5, "omega1": 1e-6, "omega3": 1e-6, "fx1": 1e-3, "fx3": 1e-3,
+                       "engine_rpm": 1e-6, "pitch": 1e-9, "wz": 1e-9}, f_max=0.5, what="creep")
     late = ys[-steps(0.5, dt) :]
     assert sig(late, "ax").std() < 1e-3
     assert np.all(sig(ys, "slip_x1")[1:] > 0.0), "driven wheels must have positive slip while creeping"
@@ -289,13 +258,8 @@ def test_wheel_spin_from_rest(dt):
     assert rpm.min() >= IDLE_RPM - 1e-6, f"engine below idle: {rpm.min():.1f} rpm"
     assert rpm.max() <= 6500.0, f"engine above 6500 rpm: {rpm.max():.1f}"
     assert sig(ys, "vx")[-1] > 10.0
-    assert_no_chatter(
-        ys,
-        ("engine_rpm", "omega1", "vx", "slip_x1"),
-        dt,
-        {"engine_rpm": 1e-3, "omega1": 1e-5, "vx": 1e-6, "slip_x1": 1e-6},
-        what="wheel spin",
-    )
+    assert_no_chatter(ys, ("engine_rpm", "omega1", "vx", "slip_x1"), dt,
+                      {"engine_rpm": 1e-3, "omega1": 1e-5, "vx": 1e-6, "slip_x1": 1e-6}, what="wheel spin")
 
 
 # ---------------------------------------------------------------- friction step
@@ -320,24 +284,9 @@ def test_friction_step_while_braking(dt):
         lim = us[:, L.U_MU1 + i - 1] * sig(ys, f"fz{i}")
         assert np.all(f <= lim * (1 + 1e-6) + 1e-6), f"wheel {i} force exceeds mu F_z: {(f / lim).max():.4f}"
     after = ys[k_step + steps(0.5, dt) :]
-    assert_no_chatter(
-        after,
-        ("wz", "vy", "ay", "ax", "fx1", "fy1", "fx2", "fy2", "omega2", "omega3"),
-        dt,
-        {
-            "wz": 1e-6,
-            "vy": 1e-6,
-            "ay": 1e-4,
-            "ax": 1e-4,
-            "fx1": 0.01,
-            "fy1": 0.01,
-            "fx2": 0.01,
-            "fy2": 0.01,
-            "omega2": 1e-5,
-            "omega3": 1e-5,
-        },
-        what="friction step",
-    )
+    assert_no_chatter(after, ("wz", "vy", "ay", "ax", "fx1", "fy1", "fx2", "fy2", "omega2", "omega3"), dt,
+                      {"wz": 1e-6, "vy": 1e-6, "ay": 1e-4, "ax": 1e-4, "fx1": 0.01, "fy1": 0.01, "fx2": 0.01,
+                       "fy2": 0.01, "omega2": 1e-5, "omega3": 1e-5}, what="friction step")
     late = ys[-steps(0.5, dt) :]
     assert sig(late, "ax").std() < 0.05
 

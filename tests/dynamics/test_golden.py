@@ -28,25 +28,8 @@ DT = 1e-3
 RTOL = 1e-6
 ATOL = 1e-6
 SAMPLE_TIMES = (0.5, 1.5, 2.5, 3.5, 4.5, 5.0, 5.5, 6.5, 7.0, 8.0)
-SIGNALS = (
-    "vx",
-    "vy",
-    "ax",
-    "ay",
-    "wz",
-    "roll",
-    "pitch",
-    "yaw",
-    "x",
-    "y",
-    "engine_rpm",
-    "fz1",
-    "fx1",
-    "fy1",
-    "mz1",
-    "stw_torque",
-    "omega1",
-)
+SIGNALS = ("vx", "vy", "ax", "ay", "wz", "roll", "pitch", "yaw", "x", "y", "engine_rpm", "fz1", "fx1", "fy1",
+           "mz1", "stw_torque", "omega1")
 
 
 def mixed_manoeuvre_inputs():

@@ -81,17 +81,10 @@ def _kernels():
 
 def test_every_kernel_is_cached_and_nogil():
     kernels = _kernels()
-    for required in (
-        "dynamics.model.substep",
-        "dynamics.model.derive_parameters",
-        "dynamics.integrator.step",
-        "dynamics.integrator.simulate",
-        "dynamics.tires.brush.brush_forces",
-        "dynamics.suspension.wheel_loads",
-        "dynamics.driveline.engine",
-        "dynamics.brakes.brake_torque_limits",
-        "dynamics.steering.steering_wheel_torque",
-    ):
+    for required in ("dynamics.model.substep", "dynamics.model.derive_parameters", "dynamics.integrator.step",
+                     "dynamics.integrator.simulate", "dynamics.tires.brush.brush_forces",
+                     "dynamics.suspension.wheel_loads", "dynamics.driveline.engine",
+                     "dynamics.brakes.brake_torque_limits", "dynamics.steering.steering_wheel_torque"):
         assert required in kernels, f"{required} is not an njit kernel"
     problems = []
     for name, k in kernels.items():
@@ -102,3 +95,4 @@ def test_every_kernel_is_cached_and_nogil():
         if isinstance(k._cache, NullCache):
             problems.append(f"{name}: compiled without cache=True")
     assert not problems, "\n".join(problems)
+

@@ -15,55 +15,13 @@ from dynamics import layout as L
 DT = 1e-3
 RTOL = 1e-9
 
-NEGATED = (
-    "vy",
-    "ay",
-    "wz",
-    "roll",
-    "yaw",
-    "y",
-    "stw_torque",
-    "wx",
-    "alpha_x",
-    "alpha_z",
-    "fsy",
-    "bank_d",
-    "steer_sw",
-)
-SAME = (
-    "vx",
-    "ax",
-    "x",
-    "pitch",
-    "wy",
-    "alpha_y",
-    "z",
-    "vz",
-    "az",
-    "fsx",
-    "fsz",
-    "speed",
-    "engine_rpm",
-    "engine_torque",
-    "f_drag",
-    "f_roll",
-    "slope_d",
-    "throttle",
-    "brake_kpa",
-)
+NEGATED = ("vy", "ay", "wz", "roll", "yaw", "y", "stw_torque", "wx", "alpha_x", "alpha_z", "fsy", "bank_d",
+           "steer_sw")
+SAME = ("vx", "ax", "x", "pitch", "wy", "alpha_y", "z", "vz", "az", "fsx", "fsz", "speed", "engine_rpm",
+        "engine_torque", "f_drag", "f_roll", "slope_d", "throttle", "brake_kpa")
 # per-wheel quantity -> sign of the mirrored value of the partner wheel
-PER_WHEEL = {
-    "fz": 1,
-    "fx": 1,
-    "fy": -1,
-    "mz": -1,
-    "omega": 1,
-    "slip_x": 1,
-    "slip_y": -1,
-    "delta": -1,
-    "tdrive": 1,
-    "tbrake": 1,
-}
+PER_WHEEL = {"fz": 1, "fx": 1, "fy": -1, "mz": -1, "omega": 1, "slip_x": 1, "slip_y": -1, "delta": -1,
+             "tdrive": 1, "tbrake": 1}
 PAIRS = ((1, 2), (2, 1), (3, 4), (4, 3))
 
 

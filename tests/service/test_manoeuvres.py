@@ -64,10 +64,8 @@ def test_top_speed_drag_limited(saab):
     # power balance: drag + rolling resistance x v = wheel power (full-load map x efficiency)
     c, d = saab.chassis, saab.driveline
     v = m["v_max_kmh"] / 3.6
-    p_road = (
-        0.5 * c.air_density * c.drag_coefficient * c.frontal_area * v**2
-        + c.rolling_resistance * c.mass * c.gravity
-    ) * v
+    p_road = (0.5 * c.air_density * c.drag_coefficient * c.frontal_area * v**2
+              + c.rolling_resistance * c.mass * c.gravity) * v
     we = ys[-1, L.Y_ENGINE_SPEED]
     p_engine = ys[-1, L.Y_ENGINE_TORQUE] * we * d.efficiency
     assert p_road == pytest.approx(p_engine, rel=0.03)
@@ -103,10 +101,8 @@ def test_coast_down(saab):
     assert 30.0 < m["v_end_kmh"] < 70.0
     c = saab.chassis
     v0 = 100.0 / 3.6
-    road = (
-        0.5 * c.air_density * c.drag_coefficient * c.frontal_area * v0**2
-        + c.rolling_resistance * c.mass * c.gravity
-    ) / c.mass
+    road = (0.5 * c.air_density * c.drag_coefficient * c.frontal_area * v0**2
+            + c.rolling_resistance * c.mass * c.gravity) / c.mass
     assert m["decel_at_100_ms2"] == pytest.approx(road, rel=0.05)
     assert 800.0 < m["coast_distance_m"] < 1600.0
     assert np.all(ys[:, L.Y_ENGINE_RPM] < 1000.0)  # neutral: engine idles
@@ -238,9 +234,7 @@ def test_standstill_holds_on_slope(saab, dt):
 
 def test_inputs_replay(saab, tmp_path):
     f = tmp_path / "in.csv"
-    f.write_text(
-        "t,throttle,clutch,gear,steer_sw\n0,0,1,1,0\n0.5,0.6,0,1,0\n4,0.6,0,1.6,0.1\n6,0.2,0,2,0.1\n"
-    )
+    f.write_text("t,throttle,clutch,gear,steer_sw\n0,0,1,1,0\n0.5,0.6,0,1,0\n4,0.6,0,1.6,0.1\n6,0.2,0,2,0.1\n")
     t, ys, us, m = M.inputs(f, saab, dt=5e-3)
     assert m["duration_s"] == pytest.approx(6.0)
     assert len(t) == 1200
@@ -294,13 +288,10 @@ def test_cli_out_files(tmp_path, capsys):
         reader = csv.reader(fh)
         header = next(reader)
         first = next(reader)
-    required = (
-        "t x y yaw vx vy vz ax ay az roll pitch wx wy wz steer_sw throttle brake_kpa clutch gear "
-        "engine_rpm engine_torque stw_torque roll_rate pitch_rate yaw_rate"
-    ).split()
-    required += [
-        f"{s}{i}" for s in ("fz", "fx", "fy", "mz", "omega", "slip_x", "slip_y", "delta") for i in range(1, 5)
-    ]
+    required = ("t x y yaw vx vy vz ax ay az roll pitch wx wy wz steer_sw throttle brake_kpa clutch gear "
+                "engine_rpm engine_torque stw_torque roll_rate pitch_rate yaw_rate").split()
+    required += [f"{s}{i}" for s in ("fz", "fx", "fy", "mz", "omega", "slip_x", "slip_y", "delta")
+                 for i in range(1, 5)]
     missing = [c for c in required if c not in header]
     assert not missing
     assert header[0] == "t" and header[1 : 1 + L.N_Y] == list(L.Y_NAMES)

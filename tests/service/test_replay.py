@@ -39,9 +39,8 @@ def model_run(duration=6.0, amp_deg=40.0, freq=0.5, t_steer=1.0, brake=None, rat
 
     def sw_rate(t):
         tau = t - t_steer
-        return np.where(
-            (tau >= 0) & (tau <= 1.0 / freq), a * 2 * math.pi * freq * np.cos(2 * math.pi * freq * tau), 0.0
-        )
+        return np.where((tau >= 0) & (tau <= 1.0 / freq),
+                        a * 2 * math.pi * freq * np.cos(2 * math.pi * freq * tau), 0.0)
 
     us = sim.input_array(n)
     tm = dt * (np.arange(n) + 0.5)  # each step's input at its midpoint
@@ -56,15 +55,8 @@ def model_run(duration=6.0, amp_deg=40.0, freq=0.5, t_steer=1.0, brake=None, rat
     y0[L.Y_SPEED] = y0[L.Y_VX] = V0
     ys = np.vstack([y0, ys])  # row k at t = k dt
     k = np.arange(0, n + 1, int(round(1.0 / (rate_hz * dt))))
-    return {
-        "t": k * dt,
-        "steer_sw": sw(k * dt),
-        "speed": ys[k, L.Y_SPEED],
-        "gear": np.full(len(k), GEAR),
-        "ay": ys[k, L.Y_AY],
-        "yaw_rate": ys[k, L.Y_WZ],
-        "roll_rate": ys[k, L.Y_WX],
-    }
+    return {"t": k * dt, "steer_sw": sw(k * dt), "speed": ys[k, L.Y_SPEED], "gear": np.full(len(k), GEAR),
+            "ay": ys[k, L.Y_AY], "yaw_rate": ys[k, L.Y_WZ], "roll_rate": ys[k, L.Y_WX]}
 
 
 @pytest.fixture(scope="module")
@@ -157,36 +149,17 @@ def _write(path, header, columns, comment="# a measured run"):
 def files(measured, tmp_path_factory):
     d = tmp_path_factory.mktemp("replay")
     m = measured
-    si = _write(
-        d / "si.csv",
-        ["t", "steer_sw", "speed", "gear", "ay", "yaw_rate", "roll_rate"],
-        [m["t"], m["steer_sw"], m["speed"], m["gear"], m["ay"], m["yaw_rate"], m["roll_rate"]],
-    )
-    logger = _write(
-        d / "logger.csv",
-        ["Time", "StWhlAngle", "Velocity", "Gear", "LatAcc", "YawRate", "RollRate", "Extra"],
-        [
-            m["t"],
-            np.degrees(m["steer_sw"]),
-            m["speed"] * KMH,
-            m["gear"],
-            m["ay"] / G0,
-            np.degrees(m["yaw_rate"]),
-            -np.degrees(m["roll_rate"]),
-            np.zeros(len(m["t"])),
-        ],
-    )
+    si = _write(d / "si.csv", ["t", "steer_sw", "speed", "gear", "ay", "yaw_rate", "roll_rate"],
+                [m["t"], m["steer_sw"], m["speed"], m["gear"], m["ay"], m["yaw_rate"], m["roll_rate"]])
+    logger = _write(d / "logger.csv",
+                    ["Time", "StWhlAngle", "Velocity", "Gear", "LatAcc", "YawRate", "RollRate", "Extra"],
+                    [m["t"], np.degrees(m["steer_sw"]), m["speed"] * KMH, m["gear"], m["ay"] / G0,
+                     np.degrees(m["yaw_rate"]), -np.degrees(m["roll_rate"]), np.zeros(len(m["t"]))])
     return d, si, logger
 
 
-LOGGER_MAP = [
-    "t=Time:s",
-    "steer_sw=StWhlAngle:deg",
-    "speed=Velocity:km/h",
-    "gear=Gear",
-    "ay=LatAcc:g",
-    "yaw_rate=YawRate:deg/s",
-]
+LOGGER_MAP = ["t=Time:s", "steer_sw=StWhlAngle:deg", "speed=Velocity:km/h", "gear=Gear",
+              "ay=LatAcc:g", "yaw_rate=YawRate:deg/s"]
 
 
 def test_units_through_the_mapping_give_the_si_result(files):
@@ -194,8 +167,7 @@ def test_units_through_the_mapping_give_the_si_result(files):
     a = R.read_measured(si)
     mapping = R.parse_map(LOGGER_MAP)
     (d / "map.toml").write_text(
-        '[columns]\nroll_rate = { column = "RollRate", unit = "deg/s", scale = -1 }\n'
-    )
+        '[columns]\nroll_rate = { column = "RollRate", unit = "deg/s", scale = -1 }\n')
     extra, preset = R.load_mapping(d / "map.toml")
     b = R.read_measured(logger, {**mapping, **extra})
     assert set(a.cols) == set(b.cols) == {"t", "steer_sw", "speed", "gear", "ay", "yaw_rate", "roll_rate"}
@@ -206,14 +178,8 @@ def test_units_through_the_mapping_give_the_si_result(files):
     for k, v in ra.metrics.items():
         assert rb.metrics[k] == pytest.approx(v, rel=1e-6, abs=1e-9), k
     # the same mapping as a JSON file (signals at the top level, unit aliases)
-    js = {
-        "t": "Time",
-        "steer_sw": "StWhlAngle:degrees",
-        "speed": {"column": "Velocity", "unit": "kmh"},
-        "gear": "Gear",
-        "ay": "LatAcc:G",
-        "yaw_rate": "YawRate:deg_s",
-    }
+    js = {"t": "Time", "steer_sw": "StWhlAngle:degrees", "speed": {"column": "Velocity", "unit": "kmh"},
+          "gear": "Gear", "ay": "LatAcc:G", "yaw_rate": "YawRate:deg_s"}
     (d / "map.json").write_text(json.dumps(js))
     c = R.read_measured(logger, R.load_mapping(d / "map.json")[0])
     for k in c.cols:
@@ -223,17 +189,9 @@ def test_units_through_the_mapping_give_the_si_result(files):
 def test_vbox_preset_and_vbo_layout(measured, tmp_path):
     m = measured
     k = slice(0, 50)
-    csv_path = _write(
-        tmp_path / "vbox.csv",
-        ["time", "velocity", "lat_acc", "Yaw Rate", "Steering_Angle"],
-        [
-            m["t"][k],
-            m["speed"][k] * KMH,
-            m["ay"][k] / G0,
-            np.degrees(m["yaw_rate"][k]),
-            np.degrees(m["steer_sw"][k]),
-        ],
-    )
+    csv_path = _write(tmp_path / "vbox.csv", ["time", "velocity", "lat_acc", "Yaw Rate", "Steering_Angle"],
+                      [m["t"][k], m["speed"][k] * KMH, m["ay"][k] / G0, np.degrees(m["yaw_rate"][k]),
+                       np.degrees(m["steer_sw"][k])])
     a = R.read_measured(csv_path, preset="vbox")
     assert set(a.cols) == {"t", "steer_sw", "speed", "ay", "yaw_rate"}
     np.testing.assert_allclose(a.cols["speed"], m["speed"][k], rtol=1e-9)
@@ -242,11 +200,9 @@ def test_vbox_preset_and_vbo_layout(measured, tmp_path):
     # a .vbo: header block, [column names], [data], space separated, UTC time HHMMSS.SS across midnight
     utc = [235959.98, 235959.99, 0.0, 0.01]
     vbo = tmp_path / "run.vbo"
-    vbo.write_text(
-        "File created on 01/02/2024 @ 10:00:00\n\n[header]\nsatellites\ntime\nvelocity kmh\n\n"
-        "[column names]\nsats time velocity lat_acc steering_angle\n\n[data]\n"
-        + "".join(f"008 {u:09.2f} 60.00 +0.100 {i * 1.5:.1f}\n" for i, u in enumerate(utc))
-    )
+    vbo.write_text("File created on 01/02/2024 @ 10:00:00\n\n[header]\nsatellites\ntime\nvelocity kmh\n\n"
+                   "[column names]\nsats time velocity lat_acc steering_angle\n\n[data]\n"
+                   + "".join(f"008 {u:09.2f} 60.00 +0.100 {i * 1.5:.1f}\n" for i, u in enumerate(utc)))
     b = R.read_measured(vbo, preset="vbox")
     np.testing.assert_allclose(b.cols["t"] - b.cols["t"][0], [0.0, 0.01, 0.02, 0.03], atol=1e-9)
     np.testing.assert_allclose(b.cols["speed"], 60.0 / KMH)
@@ -256,43 +212,24 @@ def test_vbox_preset_and_vbo_layout(measured, tmp_path):
 
 # --- (c) malformed files ---------------------------------------------------------------------------
 
-GOOD = [
-    "t,steer_sw,speed,ay",
-    "0.00,0.0,16.7,0.0",
-    "0.01,0.0,16.7,0.0",
-    "0.02,0.01,16.7,0.1",
-    "0.03,0.02,16.7,0.2",
-]
+GOOD = ["t,steer_sw,speed,ay", "0.00,0.0,16.7,0.0", "0.01,0.0,16.7,0.0", "0.02,0.01,16.7,0.1",
+        "0.03,0.02,16.7,0.2"]
 
 
-@pytest.mark.parametrize(
-    "edit, mapping, words",
-    [
-        (lambda r: [r[0].replace("steer_sw", "steer")] + r[1:], [], ["missing required column", "steer_sw"]),
-        (
-            lambda r: r[:3] + ["0.02,abc,16.7,0.1"] + r[4:],
-            [],
-            ["line 5", "'steer_sw'", "'abc' is not a number"],
-        ),
-        (lambda r: r[:3] + ["0.01,0.01,16.7,0.1"] + r[4:], [], ["line 5", "'t'", "increase strictly"]),
-        (lambda r: r[:2] + ["0.01,0.0,nan,0.0"] + r[3:], [], ["line 4", "speed", "not finite"]),
-        (lambda r: r[:2] + ["0.01,0.0"] + r[3:], [], ["line 4", "no value for column 'speed'"]),
-        (lambda r: r, ["steer_sw=steer_sw:furlong"], ["unknown unit 'furlong'", "steer_sw"]),
-        (lambda r: r, ["speed=speed:deg"], ["speed needs one of m/s, km/h (speed), not 'deg' (angle)"]),
-        (
-            lambda r: r,
-            ["ay=LatAcc:g"],
-            ["column 'LatAcc' (mapped to ay) not found", "columns are t, steer_sw"],
-        ),
-        (lambda r: r, ["steer_sw=steer_sw:deg", "steer_sw=steer_sw:rad", "nonsense=ay"], ["unknown signal"]),
-        (
-            lambda r: [r[0]] + [x.replace(",0.0,", ",40,", 1) for x in r[1:]],
-            [],
-            ["line 3", "steer_sw", "outside the model's", "unit right"],
-        ),
-        (lambda r: r[:2], [], ["at least two"]),
-    ],
-)
+@pytest.mark.parametrize("edit, mapping, words", [
+    (lambda r: [r[0].replace("steer_sw", "steer")] + r[1:], [], ["missing required column", "steer_sw"]),
+    (lambda r: r[:3] + ["0.02,abc,16.7,0.1"] + r[4:], [], ["line 5", "'steer_sw'", "'abc' is not a number"]),
+    (lambda r: r[:3] + ["0.01,0.01,16.7,0.1"] + r[4:], [], ["line 5", "'t'", "increase strictly"]),
+    (lambda r: r[:2] + ["0.01,0.0,nan,0.0"] + r[3:], [], ["line 4", "speed", "not finite"]),
+    (lambda r: r[:2] + ["0.01,0.0"] + r[3:], [], ["line 4", "no value for column 'speed'"]),
+    (lambda r: r, ["steer_sw=steer_sw:furlong"], ["unknown unit 'furlong'", "steer_sw"]),
+    (lambda r: r, ["speed=speed:deg"], ["speed needs one of m/s, km/h (speed), not 'deg' (angle)"]),
+    (lambda r: r, ["ay=LatAcc:g"], ["column 'LatAcc' (mapped to ay) not found", "columns are t, steer_sw"]),
+    (lambda r: r, ["steer_sw=steer_sw:deg", "steer_sw=steer_sw:rad", "nonsense=ay"], ["unknown signal"]),
+    (lambda r: [r[0]] + [x.replace(",0.0,", ",40,", 1) for x in r[1:]], [],
+     ["line 3", "steer_sw", "outside the model's", "unit right"]),
+    (lambda r: r[:2], [], ["at least two"]),
+])
 def test_malformed_files_raise_value_errors_naming_the_problem(tmp_path, edit, mapping, words):
     path = tmp_path / "bad.csv"
     path.write_text("# comment line\n" + "\n".join(edit(list(GOOD))) + "\n")
@@ -311,13 +248,12 @@ def test_good_file_reads_and_bad_mapping_files_are_rejected(tmp_path):
     path = tmp_path / "ok.csv"
     path.write_text("\n".join(GOOD) + "\n")
     assert len(R.read_measured(path).cols["t"]) == 4
-    for name, text, word in (
-        ("m.json", "{not json", "not valid JSON"),
-        ("m.toml", 'preset = "vbx"\n', "unknown preset 'vbx'"),
-        ("m.toml", '[columns]\nspeed = { column = "v", unit = "mph" }\n', "unknown unit"),
-        ("m.json", '{"speed": {"column": "v", "scale": 0}}', "scale must be"),
-        ("m.json", '{"speed": 3}', "expected"),
-    ):
+    for name, text, word in (("m.json", "{not json", "not valid JSON"),
+                             ("m.toml", 'preset = "vbx"\n', "unknown preset 'vbx'"),
+                             ("m.toml", '[columns]\nspeed = { column = "v", unit = "mph" }\n',
+                              "unknown unit"),
+                             ("m.json", '{"speed": {"column": "v", "scale": 0}}', "scale must be"),
+                             ("m.json", '{"speed": 3}', "expected")):
         p = tmp_path / name
         p.write_text(text)
         with pytest.raises(ValueError, match=word):
@@ -348,15 +284,8 @@ def test_cli_replays_the_example_end_to_end(tmp_path):
     vdm = Path(sys.executable).parent / "vdm"
     cmd = [str(vdm)] if vdm.exists() else [sys.executable, "-m", "service.cli"]
     out = tmp_path / "out"
-    cmd += [
-        "replay",
-        "examples/replay/lane_change_measured.csv",
-        "--mapping",
-        "examples/replay/lane_change_measured.mapping.toml",
-        "--out",
-        str(out),
-        "--json",
-    ]
+    cmd += ["replay", "examples/replay/lane_change_measured.csv",
+            "--mapping", "examples/replay/lane_change_measured.mapping.toml", "--out", str(out), "--json"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)  # nothing but the JSON on stdout
@@ -367,17 +296,8 @@ def test_cli_replays_the_example_end_to_end(tmp_path):
     assert data["yaw_rate_rms_deg_s"] < 0.2 and data["yaw_rate_corr"] > 0.999
     assert data["speed_rms_ms"] < 0.1
     assert json.loads((out / "metrics.json").read_text())["ay_rms_ms2"] == data["ay_rms_ms2"]
-    for name in (
-        "signals.csv",
-        "comparison.csv",
-        "overview.png",
-        "replay_steer_sw.png",
-        "replay_speed.png",
-        "replay_ay.png",
-        "replay_ax.png",
-        "replay_yaw_rate.png",
-        "replay_roll_rate.png",
-    ):
+    for name in ("signals.csv", "comparison.csv", "overview.png", "replay_steer_sw.png", "replay_speed.png",
+                 "replay_ay.png", "replay_ax.png", "replay_yaw_rate.png", "replay_roll_rate.png"):
         assert (out / name).stat().st_size > 1000, name
     assert (out / "replay_ay.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header = (out / "comparison.csv").read_text().splitlines()[0].split(",")
