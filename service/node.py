@@ -52,7 +52,7 @@ class NodeConfig:
     max_swap_speed: float = 0.5  # [m/s] profile swaps only below this speed (or when paused)
     duration: float | None = None  # [s] stop after this wall time (tests, bench)
     spin: float | None = None  # [s] busy-wait before each deadline (None: 0.2 ms if the CPU polls, else 0.5)
-    cpu: int | None = None  # the loop's and zenoh TX's CPU with SCHED_FIFO (None: the last allowed)
+    cpu: int | None = None  # the loop's and zenoh TX's CPU with SCHED_FIFO (None: a free one)
     extra: dict = field(default_factory=dict)
 
 
@@ -648,6 +648,8 @@ class Node:
                     self.coloc = coloc
                     cpu = coloc.cpu
                     self.rt += f", loop and zenoh TX on CPU {cpu}"
+                    if coloc.shared:
+                        self.rt += " (shared: every CPU has a node)"
                 except (OSError, ValueError) as e:
                     self.rt += f", no CPU placement ({e})"
             else:
@@ -666,6 +668,8 @@ class Node:
         finally:
             if self.idle is not None:
                 self.idle.release()
+            if self.coloc is not None:
+                self.coloc.release()
 
     def _run(self) -> int:
         # the cyclic garbage collector: everything start-up made (numba, zenoh, pydantic: some 10^5
@@ -789,7 +793,8 @@ def add_node_arguments(ap) -> None:
     ap.add_argument(
         "--cpu",
         type=int,
-        help="with SCHED_FIFO: the CPU for the loop and zenoh's TX threads (default: the last one allowed)",
+        help="with SCHED_FIFO: the CPU for the loop and zenoh's TX threads "
+        "(default: the highest one allowed that no other node holds)",
     )
     ap.add_argument(
         "--allow-fault-injection", action="store_true", help="accept ctl/run inject_fault (tests)"

@@ -13,8 +13,10 @@ built on (``README.md``, "The node"); the figures are in the class docstrings.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import sys
+import tempfile
 import threading
 
 
@@ -50,15 +52,41 @@ class TxColocation:
     ``stat``) is called again in the loop's spare time and re-applies when the thread count
     changes."""
 
-    def __init__(self, cpu: int | None = None):
+    def __init__(self, cpu: int | None = None, lock_dir: str | None = None):
         allowed = sorted(os.sched_getaffinity(0))
         self.all = set(allowed)
-        self.cpu = allowed[-1] if cpu is None else cpu
-        if self.cpu not in self.all:
-            raise ValueError(f"CPU {self.cpu} is not one this process may use ({allowed})")
+        if cpu is not None and cpu not in self.all:
+            raise ValueError(f"CPU {cpu} is not one this process may use ({allowed})")
+        self.lock_fd: int | None = None
+        self.shared = False
+        self.cpu = cpu if cpu is not None else self._claim(allowed, lock_dir or tempfile.gettempdir())
         self.loop_tid: int | None = None
         self.nthreads = -1
         self.tx = 0  # TX threads placed on the loop's CPU
+
+    def _claim(self, allowed: list[int], lock_dir: str) -> int:
+        """The highest CPU no other node on this machine has claimed (an flock on
+        ``vdm-cpuN.lock``, released by the kernel when the process ends), so that two nodes do not
+        share one CPU while another is free; the last one, shared, if every one is taken."""
+        for c in reversed(allowed):
+            try:
+                fd = os.open(os.path.join(lock_dir, f"vdm-cpu{c}.lock"), os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError:
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            self.lock_fd = fd
+            return c
+        self.shared = True
+        return allowed[-1]
+
+    def release(self) -> None:
+        if self.lock_fd is not None:
+            os.close(self.lock_fd)
+            self.lock_fd = None
 
     def pin_loop(self) -> None:
         """Pin the calling thread (the loop) to the chosen CPU."""

@@ -60,12 +60,30 @@ def test_idle_poll_falls_back_to_the_global_request_then_to_nothing(tmp_path):
 
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to place threads apart")
-def test_tx_threads_go_to_the_loop_cpu_and_the_others_to_all():
-    allowed = set(os.sched_getaffinity(0))
-    coloc = TxColocation()
-    assert coloc.cpu == max(allowed)
+def test_nodes_on_one_machine_claim_different_cpus(tmp_path):
+    allowed = sorted(os.sched_getaffinity(0))
+    first = TxColocation(lock_dir=str(tmp_path))
+    second = TxColocation(lock_dir=str(tmp_path))
+    assert (first.cpu, second.cpu) == (allowed[-1], allowed[-2]) and not first.shared
+    rest = [TxColocation(lock_dir=str(tmp_path)) for _ in allowed[2:]]
+    extra = TxColocation(lock_dir=str(tmp_path))  # every CPU claimed: the last one, shared
+    assert extra.shared and extra.cpu == allowed[-1]
+    first.release()
+    again = TxColocation(lock_dir=str(tmp_path))  # a node's end frees its CPU
+    assert again.cpu == allowed[-1] and not again.shared
+    for c in (second, *rest, extra, again):
+        c.release()
+    chosen = TxColocation(cpu=allowed[0], lock_dir=str(tmp_path))  # --cpu: no claim needed
+    assert chosen.cpu == allowed[0] and chosen.lock_fd is None
     with pytest.raises(ValueError, match="not one this process may use"):
         TxColocation(cpu=max(allowed) + 1000)
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to place threads apart")
+def test_tx_threads_go_to_the_loop_cpu_and_the_others_to_all(tmp_path):
+    allowed = set(os.sched_getaffinity(0))
+    coloc = TxColocation(lock_dir=str(tmp_path))
+    assert coloc.cpu == max(allowed)
     ready, done = threading.Event(), threading.Event()
     tids = {}
 
@@ -93,6 +111,7 @@ def test_tx_threads_go_to_the_loop_cpu_and_the_others_to_all():
         done.set()
         for t in threads:
             t.join(5)
+        coloc.release()
     assert os.sched_getaffinity(0) == allowed  # the test's own thread untouched (no pin_loop)
 
 
@@ -170,3 +189,27 @@ def test_node_refuses_a_cpu_it_may_not_use():
                        capture_output=True, text=True, timeout=60)  # fmt: skip
     assert r.returncode == 2
     assert f"--cpu {bad}: not a CPU this process may use" in r.stderr
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to place threads apart")
+def test_two_nodes_on_one_machine_take_two_cpus():
+    if not _fifo_permitted():
+        pytest.skip("SCHED_FIFO is not permitted here: the node runs without its real-time set-up")
+    nodes = [NodeProcess(rig=f"rt{i}", realtime="auto").start() for i in range(2)]
+    try:
+        cpus = []
+        for node in nodes:
+            node.wait_ready()
+            session = open_client(connect=[node.endpoint])
+            col = Collector(session, node.rig)
+            try:
+                st = col.wait_status(lambda s: "TX on CPU" in (s["loop"].get("scheduling") or ""), timeout=10)
+                cpus.append(_cpus_allowed(node.pid, node.pid))
+                assert "shared" not in st["loop"]["scheduling"]
+            finally:
+                col.close()
+                session.close()
+        assert len(cpus[0]) == 1 and len(cpus[1]) == 1 and cpus[0] != cpus[1]
+    finally:
+        for node in nodes:
+            node.close()
