@@ -15,6 +15,10 @@ Figures (``vdm bench --live``, or ``python -m service.bench_live``):
 
 Targets (reported, not asserted): lateness p99 < 0.25 ms, < 0.1 % of ticks late by more than one
 period, latency p99 < 3 ms, no loss, RSS flat.
+
+For a closer look: ``--spin MS`` and ``--node-args "..."`` pass options to the node (a
+``--zenoh-config`` file, say); ``BENCH_DUMP=FILE`` makes consumer 0 write, per input seen in an
+output, its send and arrival times (perf counter and wall clock) and the tick's wall time, as JSON.
 """
 
 from __future__ import annotations
