@@ -29,6 +29,7 @@ import json
 import math
 import os
 import random
+import shlex
 import signal
 import socket
 import struct
@@ -464,8 +465,6 @@ def main(argv=None) -> int:
     ap.add_argument("--node-args", default="", help="more arguments for the node, one shell-quoted string")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    import shlex
-
     node_args = () if args.spin is None else ("--spin", str(args.spin))
     node_args += tuple(shlex.split(args.node_args))
     res = measure_live(
