@@ -135,6 +135,29 @@ def test_measured_gear_is_used_and_automatic_without_it(measured):
     assert res.metrics["speed_rms_ms"] < 0.05
 
 
+def test_a_run_from_standstill_replays():
+    """The 'measurement' starts at rest: the drivers' PID launches it in 1st (0 to 15 m/s at
+    1.5 m/s^2 with automatic shifts, then a steering sine), and the replay starts at rest too."""
+    from service.drivers import ClosedLoop
+
+    sim = Simulation("saab-9-3", dt=1e-3)
+    n = 16000
+    us = sim.input_array(n)
+    ys, us = ClosedLoop(sim).run(
+        us, speed=lambda t: min(15.0, 1.5 * max(t - 0.5, 0.0)),
+        steer=lambda t, y, h: 0.6 * math.sin(0.8 * (t - 11.0)) if t > 11.0 else 0.0,
+    )  # fmt: skip
+    k = np.arange(0, n, 10)
+    meas = {"t": k * 1e-3, "steer_sw": us[k, L.U_STEER_SW], "speed": ys[k, L.Y_SPEED],
+            "gear": us[k, L.U_GEAR].astype(int), "ay": ys[k, L.Y_AY], "yaw_rate": ys[k, L.Y_WZ]}  # fmt: skip
+    assert meas["speed"][0] == 0.0 and meas["speed"][-1] > 14.0 and meas["gear"].max() >= 2
+    m = R.replay(meas).metrics
+    assert m["speed_start_ms"] == 0.0 and m["gear_start"] == 1
+    # achieved: speed RMS 0.03 m/s, a_y correlation 1.0
+    assert m["speed_rms_ms"] < 0.1 and m["speed_peak_ms"] < 0.5
+    assert m["ay_corr"] > 0.999 and m["yaw_rate_corr"] > 0.999
+
+
 # --- (b) units and mappings ------------------------------------------------------------------------
 
 
