@@ -153,7 +153,7 @@ def test_a_run_from_standstill_replays():
     assert meas["speed"][0] == 0.0 and meas["speed"][-1] > 14.0 and meas["gear"].max() >= 2
     m = R.replay(meas).metrics
     assert m["speed_start_ms"] == 0.0 and m["gear_start"] == 1
-    # achieved: speed RMS 0.03 m/s, a_y correlation 1.0
+    # achieved: speed RMS 0.038 m/s (peak 0.20), a_y RMS 0.001 m/s^2, correlation 1.0
     assert m["speed_rms_ms"] < 0.1 and m["speed_peak_ms"] < 0.5
     assert m["ay_corr"] > 0.999 and m["yaw_rate_corr"] > 0.999
 
