@@ -13,6 +13,7 @@ process.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
 import math
@@ -639,25 +640,30 @@ class Node:
         self.coloc = None
         self.idle = None
         if self.rt.startswith("SCHED_FIFO"):
-            cpu = None
-            if len(os.sched_getaffinity(0)) > 1:
-                try:
-                    coloc = TxColocation(self.cfg.cpu)
-                    coloc.pin_loop()
-                    coloc.check()
-                    self.coloc = coloc
-                    cpu = coloc.cpu
-                    self.rt += f", loop and zenoh TX on CPU {cpu}"
-                    if coloc.shared:
-                        self.rt += " (shared: every CPU has a node)"
-                except (OSError, ValueError) as e:
-                    self.rt += f", no CPU placement ({e})"
+            allowed = os.sched_getaffinity(0)
+            coloc = None
+            try:
+                coloc = TxColocation(self.cfg.cpu)
+                coloc.pin_loop()
+                coloc.check()
+            except (OSError, ValueError) as e:
+                if coloc is not None:
+                    coloc.release()
+                    with contextlib.suppress(OSError):
+                        os.sched_setaffinity(0, allowed)
+                self.rt += f", no CPU placement ({e})"
+                self.idle = IdlePoll(None)  # the loop is not pinned: every CPU polls, if any may
             else:
-                cpu = next(iter(os.sched_getaffinity(0)))
-            self.idle = IdlePoll(cpu)
-            mode = self.idle.acquire()
-            if mode != "none":
-                self.rt += f", {mode}"
+                self.coloc = coloc
+                self.rt += f", loop and zenoh TX on CPU {coloc.cpu}"
+                if coloc.owner:
+                    self.idle = IdlePoll(coloc.cpu)
+                else:
+                    self.rt += " (shared with another node, which sets its idle polling)"
+            if self.idle is not None:
+                mode = self.idle.acquire()
+                if mode != "none":
+                    self.rt += f", {mode}"
         if self.cfg.spin is None:  # a polling CPU wakes on time; a halting one may not
             self.spin = 2e-4 if self.idle is not None and self.idle.polling() else 5e-4
         else:
@@ -865,8 +871,10 @@ def main_node(args) -> int:
     def _stop(signum, frame):
         node.stop_requested = True
 
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
+    # every signal that ends a node from a shell or a session ends it cleanly (the loop's CPU set-up
+    # given back, the liveliness token withdrawn); only SIGKILL cannot be caught
+    for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT):
+        signal.signal(sig, _stop)
     where = ", ".join(args.listen or []) or "(no listener)"
     print(
         f"vdm node: rig {cfg.rig} at {cfg.rate:g} Hz, profile {node.sim.profile.name} "
@@ -878,8 +886,10 @@ def main_node(args) -> int:
     try:
         rc = node.run()
     finally:
-        node.close()
-        session.close()
+        try:
+            node.close()
+        finally:
+            session.close()
     print(
         f"vdm node: stopped after {node.ticks} ticks, {node.late_ticks} late, {node.overruns} overruns",
         flush=True,

@@ -39,6 +39,29 @@ def try_realtime(mode: str) -> str:
     return rt
 
 
+def lock_dir() -> str:
+    """Where nodes leave their CPU claims: one directory for the whole machine (``/run/lock``, which
+    a private /tmp does not hide), else the temporary directory."""
+    for d in ("/run/lock", "/var/lock"):
+        if os.path.isdir(d) and os.access(d, os.W_OK):
+            return d
+    return tempfile.gettempdir()
+
+
+def _open_lock(path: str) -> int:
+    """The CPU's lock file, made readable and writable by every user (a node run by another user
+    must be able to lock it too); an flock works on a read-only descriptor as well."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except PermissionError:
+        return os.open(path, os.O_RDONLY)
+    try:
+        os.fchmod(fd, 0o666)
+    except OSError:  # not ours
+        pass
+    return fd
+
+
 class TxColocation:
     """The loop thread and zenoh's transmit threads on one CPU; every other thread on all of them.
 
@@ -49,39 +72,49 @@ class TxColocation:
     tick-to-arrival p99 2.2 ms; with the TX thread on the loop's CPU, 0.6-0.7 ms). There the TX
     thread runs only once the loop has put all five and gone to sleep, finds the batch complete and
     sends it at once. zenoh starts its TX threads with the first link, so :meth:`check` (one
-    ``stat``) is called again in the loop's spare time and re-applies when the thread count
-    changes."""
+    ``listdir``) is called again in the loop's spare time and places the threads it has not seen.
+
+    Each node claims its CPU with an flock on ``vdm-cpuN.lock`` (:func:`lock_dir`), which the
+    kernel releases when the process ends, so that two nodes do not share one CPU while another is
+    free. Without ``cpu`` the highest CPU not claimed is taken; if every one is, the highest one,
+    shared. A given ``cpu`` is claimed too, and marked shared if another node holds it. Only the
+    holder of a CPU's claim sets its idle polling (:class:`IdlePoll`)."""
 
     def __init__(self, cpu: int | None = None, lock_dir: str | None = None):
         allowed = sorted(os.sched_getaffinity(0))
         self.all = set(allowed)
         if cpu is not None and cpu not in self.all:
             raise ValueError(f"CPU {cpu} is not one this process may use ({allowed})")
+        self.dir = lock_dir if lock_dir is not None else globals()["lock_dir"]()
         self.lock_fd: int | None = None
         self.shared = False
-        self.cpu = cpu if cpu is not None else self._claim(allowed, lock_dir or tempfile.gettempdir())
+        if cpu is not None:
+            self.cpu = cpu
+            self.shared = not self._try_claim(cpu)
+        else:
+            self.cpu = next((c for c in reversed(allowed) if self._try_claim(c)), allowed[-1])
+            self.shared = self.lock_fd is None
         self.loop_tid: int | None = None
-        self.nthreads = -1
+        self.seen: set[str] = set()
         self.tx = 0  # TX threads placed on the loop's CPU
 
-    def _claim(self, allowed: list[int], lock_dir: str) -> int:
-        """The highest CPU no other node on this machine has claimed (an flock on
-        ``vdm-cpuN.lock``, released by the kernel when the process ends), so that two nodes do not
-        share one CPU while another is free; the last one, shared, if every one is taken."""
-        for c in reversed(allowed):
-            try:
-                fd = os.open(os.path.join(lock_dir, f"vdm-cpu{c}.lock"), os.O_RDWR | os.O_CREAT, 0o666)
-            except OSError:
-                continue
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                os.close(fd)
-                continue
-            self.lock_fd = fd
-            return c
-        self.shared = True
-        return allowed[-1]
+    def _try_claim(self, cpu: int) -> bool:
+        try:
+            fd = _open_lock(os.path.join(self.dir, f"vdm-cpu{cpu}.lock"))
+        except OSError:
+            return False
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            return False
+        self.lock_fd = fd
+        return True
+
+    @property
+    def owner(self) -> bool:
+        """This node holds the claim on its CPU."""
+        return self.lock_fd is not None
 
     def release(self) -> None:
         if self.lock_fd is not None:
@@ -94,29 +127,25 @@ class TxColocation:
         os.sched_setaffinity(0, {self.cpu})
 
     def check(self) -> None:
+        """Place the threads not seen before (TX on the loop's CPU, the others on all CPUs: a
+        thread inherits its creator's mask)."""
         try:
-            n = os.stat("/proc/self/task").st_nlink
+            tids = set(os.listdir("/proc/self/task"))
         except OSError:
             return
-        if n != self.nthreads:
-            self.nthreads = n
-            self.apply()
-
-    def apply(self) -> None:
-        tx = 0
-        for entry in os.listdir("/proc/self/task"):
+        new = tids - self.seen
+        self.seen = tids
+        for entry in new:
             tid = int(entry)
             if tid == self.loop_tid:
                 continue
             try:
                 with open(f"/proc/self/task/{entry}/comm") as f:
                     is_tx = f.read().startswith("tx-")
-                # threads inherit their creator's mask: put back the full set on every other one
                 os.sched_setaffinity(tid, {self.cpu} if is_tx else self.all)
-                tx += is_tx
+                self.tx += is_tx
             except OSError:  # the thread ended meanwhile
                 continue
-        self.tx = tx
 
 
 class IdlePoll:
@@ -132,13 +161,18 @@ class IdlePoll:
     0.003-0.06 % with only the loop's CPU polling.
 
     The sysfs request is shared by all of user space and outlives the process, so the previous value
-    is written back by :meth:`release` (the node's shutdown, and ``atexit``); after a ``kill -9``
-    write ``0`` (no restriction) to that file by hand. Where that file cannot be written, the
-    global ``/dev/cpu_dma_latency`` request is held instead (it ends with the process)."""
+    is written back by :meth:`release` (the node's shutdown on SIGTERM, SIGINT, SIGHUP or SIGQUIT,
+    and ``atexit``); after a ``kill -9`` write ``0`` (no restriction) to that file by hand. Where
+    that file cannot be written (or no CPU is given: the loop is not pinned), the global
+    ``/dev/cpu_dma_latency`` request is held instead; it ends with the process."""
 
-    def __init__(self, cpu: int, root: str = "/sys/devices/system/cpu", dev: str = "/dev/cpu_dma_latency"):
+    def __init__(
+        self, cpu: int | None, root: str = "/sys/devices/system/cpu", dev: str = "/dev/cpu_dma_latency"
+    ):
         self.cpu = cpu
-        self.path = os.path.join(root, f"cpu{cpu}", "power", "pm_qos_resume_latency_us")
+        self.path = (
+            None if cpu is None else os.path.join(root, f"cpu{cpu}", "power", "pm_qos_resume_latency_us")
+        )
         self.dev = dev
         self.previous: str | None = None
         self.fd: int | None = None
@@ -147,6 +181,8 @@ class IdlePoll:
     def acquire(self) -> str:
         """Request polling; returns what was done, for the status."""
         try:
+            if self.path is None:
+                raise OSError("no CPU")
             with open(self.path) as f:
                 prev = f.read().strip()
             if prev != "n/a":
@@ -156,9 +192,7 @@ class IdlePoll:
                 import atexit
 
                 atexit.register(self.release)
-            self.mode = (
-                f"CPU {os.path.basename(os.path.dirname(os.path.dirname(self.path)))[3:]} polls when idle"
-            )
+            self.mode = f"CPU {self.cpu} polls when idle"
             return self.mode
         except OSError:
             pass

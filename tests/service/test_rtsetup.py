@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import ctypes
 import os
+import re
+import signal
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -57,6 +58,9 @@ def test_idle_poll_falls_back_to_the_global_request_then_to_nothing(tmp_path):
     assert idle.fd is None
     none = IdlePoll(1, root=str(tmp_path / "no-sysfs"), dev=str(tmp_path / "no-dev"))
     assert none.acquire() == "none" and not none.polling()
+    unpinned = IdlePoll(None, root=str(tmp_path), dev=str(dev))  # no CPU: the global request
+    assert unpinned.acquire().startswith("all CPUs poll")
+    unpinned.release()
 
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to place threads apart")
@@ -73,8 +77,16 @@ def test_nodes_on_one_machine_claim_different_cpus(tmp_path):
     assert again.cpu == allowed[-1] and not again.shared
     for c in (second, *rest, extra, again):
         c.release()
-    chosen = TxColocation(cpu=allowed[0], lock_dir=str(tmp_path))  # --cpu: no claim needed
-    assert chosen.cpu == allowed[0] and chosen.lock_fd is None
+    chosen = TxColocation(cpu=allowed[0], lock_dir=str(tmp_path))  # --cpu is claimed too
+    assert chosen.cpu == allowed[0] and chosen.owner and not chosen.shared
+    same = TxColocation(cpu=allowed[0], lock_dir=str(tmp_path))  # and seen as taken by the next
+    assert same.cpu == allowed[0] and same.shared and not same.owner
+    auto = TxColocation(lock_dir=str(tmp_path))
+    assert auto.cpu == allowed[-1] and auto.owner
+    for c in (chosen, same, auto):
+        c.release()
+    lock = tmp_path / f"vdm-cpu{allowed[-1]}.lock"
+    assert lock.stat().st_mode & 0o777 == 0o666  # another user's node can lock it too
     with pytest.raises(ValueError, match="not one this process may use"):
         TxColocation(cpu=max(allowed) + 1000)
 
@@ -129,6 +141,11 @@ def _fifo_permitted() -> bool:
     return os.waitpid(pid, 0)[1] == 0
 
 
+def _pm_qos(cpu: int) -> str | None:
+    f = Path(f"/sys/devices/system/cpu/cpu{cpu}/power/pm_qos_resume_latency_us")
+    return f.read_text().strip() if f.exists() else None
+
+
 def _cpus_allowed(pid: int, tid: int) -> set[int]:
     text = Path(f"/proc/{pid}/task/{tid}/status").read_text()
     line = next(ln for ln in text.splitlines() if ln.startswith("Cpus_allowed_list:"))
@@ -143,10 +160,7 @@ def _cpus_allowed(pid: int, tid: int) -> set[int]:
 def test_node_realtime_auto_places_its_threads_and_gives_the_cpu_back():
     if not _fifo_permitted():
         pytest.skip("SCHED_FIFO is not permitted here: the node runs without its real-time set-up")
-    cpu = max(os.sched_getaffinity(0))
-    sysfs = Path(f"/sys/devices/system/cpu/cpu{cpu}/power/pm_qos_resume_latency_us")
-    writable = sysfs.exists() and os.access(sysfs, os.W_OK)
-    before = sysfs.read_text().strip() if sysfs.exists() else None
+    before_all = {c: _pm_qos(c) for c in os.sched_getaffinity(0)}
     node = NodeProcess(rig="rt", realtime="auto").start()
     try:
         node.wait_ready()
@@ -155,7 +169,12 @@ def test_node_realtime_auto_places_its_threads_and_gives_the_cpu_back():
         try:
             st = col.wait_status(lambda s: (s["loop"].get("tx_threads_on_loop_cpu") or 0) >= 1, timeout=10)
             sched = st["loop"]["scheduling"]
-            assert sched.startswith("SCHED_FIFO 10") and f"loop and zenoh TX on CPU {cpu}" in sched
+            m = re.search(r"loop and zenoh TX on CPU (\d+)", sched)
+            assert sched.startswith("SCHED_FIFO 10") and m, sched
+            cpu = int(m.group(1))
+            sysfs = Path(f"/sys/devices/system/cpu/cpu{cpu}/power/pm_qos_resume_latency_us")
+            writable = sysfs.exists() and os.access(sysfs, os.W_OK)
+            before = before_all[cpu]
             tasks = {int(t): (Path(f"/proc/{node.pid}/task/{t}/comm").read_text().strip())
                      for t in os.listdir(f"/proc/{node.pid}/task")}  # fmt: skip
             tx = [t for t, name in tasks.items() if name.startswith("tx-")]
@@ -170,14 +189,11 @@ def test_node_realtime_auto_places_its_threads_and_gives_the_cpu_back():
         finally:
             col.close()
             session.close()
-        assert node.terminate() == 0, node.log()
+        node.proc.send_signal(signal.SIGHUP)  # the terminal it ran in closed
+        assert node.proc.wait(timeout=15) == 0, node.log()
     finally:
         node.close()
-    if sysfs.exists():
-        deadline = time.monotonic() + 2
-        while sysfs.read_text().strip() != before and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert sysfs.read_text().strip() == before  # the kernel setting given back
+    assert {c: _pm_qos(c) for c in before_all} == before_all  # the kernel settings given back
 
 
 def test_node_refuses_a_cpu_it_may_not_use():
