@@ -669,6 +669,7 @@ class Node:
         else:
             self.spin = self.cfg.spin
         self.rt += f", spin {self.spin * 1e3:g} ms"
+        print(f"vdm node: real time: {self.rt}", flush=True)
         try:
             return self._run()
         finally:
